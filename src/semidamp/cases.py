@@ -1,0 +1,423 @@
+"""Case files: one TOML file (or a mapping of the same structure) describes one case.
+
+Every key is optional; an omitted key takes its Table 2 value, so an empty file is the
+paper's passive nominal case. Unknown keys, wrong types and non-physical values raise
+:class:`~semidamp.errors.InputError` naming the key (with the nearest valid key for a
+typo). Azimuths and phases are in degrees here and radians everywhere inside.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from semidamp.activity import (
+    AbstractActivity,
+    ConstantActivity,
+    MultiharmonicActivity,
+    PiecewiseCubicActivity,
+    SaturatedActivity,
+    SingleHarmonicActivity,
+)
+from semidamp.errors import InputError, suggest
+from semidamp.excitation import AbstractExcitation, HarmonicMotion, MultiharmonicMotion, SampledMotion
+from semidamp.models import AbstractDamperModel, IncompressibleDamper, SingleStateDamper
+from semidamp.params import DamperGeometry, Fluid
+from semidamp.restrictors import (
+    AbstractRestrictor,
+    CircularOrifice,
+    PolynomialLaw,
+    Pseudosection,
+    RationalPolynomialLaw,
+    ReliefValve,
+    SlotValve,
+    parallel,
+)
+from semidamp.solvers import SOLVERS, AbstractPeriodicSolver
+from semidamp.valve import ActiveValve
+
+NUMBER = (int, float)
+LIST = list
+
+#: Every key a case file may hold: table -> key -> (type, default, unit).
+SCHEMA: dict[str, dict[str, tuple[Any, Any, str]]] = {
+    "damper": {
+        "piston_area": (NUMBER, 0.0035, "m^2"),
+        "chamber_volume": (NUMBER, 3.0e-4, "m^3"),
+        "volume_ratio": (NUMBER, 1.0, ""),
+    },
+    "fluid": {
+        "compressibility": (NUMBER, 1.39e-9, "1/Pa"),
+        "bulk_modulus": (NUMBER, None, "Pa"),
+        "density": (NUMBER, 820.0, "kg/m^3"),
+        "viscosity": (NUMBER, 0.03, "Pa s"),
+    },
+    "valve": {
+        "kind": (str, "slot", ""),
+        "discharge_coefficient": (NUMBER, 0.65, ""),
+        "width": (NUMBER, 0.005, "m"),
+        "opening": (NUMBER, 0.0019, "m"),
+        "diameter": (NUMBER, 0.0035, "m"),
+        "length": (NUMBER, 0.001, "m"),
+        "laminar": (bool, False, ""),
+        "control_table": (LIST, None, ""),
+        "pseudosection_table": (LIST, None, "m^3/(s Pa^0.5)"),
+        "control": (NUMBER, 1.0, ""),
+        "u_min": (NUMBER, None, ""),
+        "u_max": (NUMBER, None, ""),
+        "coefficient": (NUMBER, None, "Pa (s/m^3)^alpha"),
+        "exponent": (NUMBER, 2.0, ""),
+        "coefficients": (LIST, None, ""),
+        "exponents": (LIST, None, ""),
+    },
+    "relief": {
+        "max_area": (NUMBER, None, "m^2"),
+        "crack_pressure": (NUMBER, None, "Pa"),
+        "full_open_pressure": (NUMBER, None, "Pa"),
+        "discharge_coefficient": (NUMBER, 0.65, ""),
+    },
+    "excitation": {
+        "kind": (str, "harmonic", ""),
+        "amplitude": (NUMBER, 0.01, "m"),
+        "frequency": (NUMBER, 3.0, "Hz"),
+        "cos": (LIST, None, "m"),
+        "sin": (LIST, None, "m"),
+        "mean": (NUMBER, 0.0, "m"),
+        "file": (str, None, ""),
+    },
+    "activity": {
+        "kind": (str, "constant", ""),
+        "parameter": (str, None, ""),
+        "azimuth_deg": (LIST, None, "deg"),
+        "perturbation": (LIST, None, ""),
+        "order": (int, None, ""),
+        "amplitude": ((int, float, list), None, ""),
+        "phase_deg": ((int, float, list), 0.0, "deg"),
+        "cos": (LIST, None, ""),
+        "sin": (LIST, None, ""),
+        "form": (str, "normalized", ""),
+        "mean": (NUMBER, None, ""),
+        "saturate": (bool, False, ""),
+        "minimum": (NUMBER, None, ""),
+        "maximum": (NUMBER, None, ""),
+    },
+    "solver": {
+        "method": (str, "shooting", ""),
+        "rtol": (NUMBER, 1e-10, ""),
+        "tolerance": (NUMBER, 1e-10, ""),
+        "integrator": (str, "auto", ""),
+        "max_iterations": (int, 30, ""),
+        "max_periods": (int, 200, ""),
+        "start": (str, "quasi-static", ""),
+    },
+    "output": {
+        "harmonics": (int, 8, ""),
+        "points": (int, 361, ""),
+    },
+}
+
+VALVE_KINDS = {
+    "slot": {"discharge_coefficient", "width", "opening", "diameter", "length", "laminar"},
+    "orifice": {"discharge_coefficient", "width", "opening", "diameter", "length", "laminar"},
+    "pseudosection": {"control_table", "pseudosection_table", "control", "u_min", "u_max"},
+    "polynomial": {"coefficient", "exponent"},
+    "rational": {"coefficients", "exponents"},
+}
+ACTIVITY_KINDS = {
+    "constant": {"parameter"},
+    "piecewise": {"parameter", "azimuth_deg", "perturbation"},
+    "harmonic": {"parameter", "order", "amplitude", "phase_deg"},
+    "multiharmonic": {"parameter", "cos", "sin", "amplitude", "phase_deg", "form", "mean"},
+}
+ACTIVITY_COMMON = {"kind", "saturate", "minimum", "maximum"}
+EXCITATION_KINDS = {
+    "harmonic": {"amplitude", "frequency"},
+    "multiharmonic": {"frequency", "cos", "sin", "mean"},
+    "sampled": {"file", "frequency"},
+}
+MULTIHARMONIC_FORMS = ("normalized", "absolute", "amplitude-phase")
+
+
+def _type_name(kind: Any) -> str:
+    names = {int: "an integer", float: "a number", str: "a string", bool: "true or false", list: "a list"}
+    if kind == NUMBER:
+        return "a number"
+    if isinstance(kind, tuple):
+        return " or ".join(dict.fromkeys(names.get(k, k.__name__) for k in kind))
+    return names.get(kind, kind.__name__)
+
+
+def _check_type(key: str, value: Any, kind: Any) -> None:
+    kinds = kind if isinstance(kind, tuple) else (kind,)
+    ok = isinstance(value, kinds) and not (isinstance(value, bool) and bool not in kinds)
+    if ok and isinstance(value, float) and not math.isfinite(value):
+        raise InputError(f"{key} = {value!r} must be finite.")
+    if ok and isinstance(value, list) and kind is not str:
+        for i, item in enumerate(value):
+            if isinstance(item, bool) or not isinstance(item, int | float) or not math.isfinite(item):
+                raise InputError(f"{key}[{i}] = {item!r} must be a finite number.")
+    if not ok:
+        raise InputError(f"{key} must be {_type_name(kind)}, got {value!r}.")
+
+
+def validate_mapping(mapping: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
+    """Check structure, keys and types; return a deep copy with defaults not yet filled."""
+    if not isinstance(mapping, Mapping):
+        raise InputError(f"a case must be a mapping of tables, got {type(mapping).__name__}.")
+    checked: dict[str, dict[str, Any]] = {}
+    for table, content in mapping.items():
+        if table not in SCHEMA:
+            raise InputError(
+                f"unknown table [{table}]{suggest(table, SCHEMA)}; allowed: {', '.join(SCHEMA)}."
+            )
+        if not isinstance(content, Mapping):
+            raise InputError(f"[{table}] must be a table of keys, got {content!r}.")
+        keys = SCHEMA[table]
+        for key, value in content.items():
+            if key not in keys:
+                raise InputError(
+                    f"unknown key {table}.{key}{suggest(key, keys)}; allowed in [{table}]: {', '.join(keys)}."
+                )
+            _check_type(f"{table}.{key}", value, keys[key][0])
+        checked[table] = copy.deepcopy(dict(content))
+    return checked
+
+
+def _get(spec: Mapping[str, Any], table: str, key: str) -> Any:
+    value = spec.get(table, {}).get(key)
+    return SCHEMA[table][key][1] if value is None else value
+
+
+def _only(spec: Mapping[str, Any], table: str, allowed: set[str], kind: str) -> None:
+    for key in spec.get(table, {}):
+        if key != "kind" and key not in allowed:
+            raise InputError(
+                f"{table}.{key} is not used by {table}.kind = '{kind}'; "
+                f"keys of this kind: {', '.join(sorted(allowed))}."
+            )
+
+
+def _kind(spec, table: str, kinds: Mapping[str, Any]) -> str:
+    kind = _get(spec, table, "kind")
+    if kind not in kinds:
+        raise InputError(f"{table}.kind = '{kind}' is unknown{suggest(kind, kinds)}; allowed: {', '.join(kinds)}.")
+    return kind
+
+
+def build_fluid(spec) -> Fluid:
+    fluid = spec.get("fluid", {})
+    if "compressibility" in fluid and "bulk_modulus" in fluid:
+        raise InputError("give fluid.compressibility (1/Pa) or fluid.bulk_modulus (Pa), not both.")
+    if "bulk_modulus" in fluid:
+        modulus = fluid["bulk_modulus"]
+        if not modulus > 0:
+            raise InputError(f"fluid.bulk_modulus = {modulus:g} Pa must be > 0.")
+        beta = 1.0 / modulus
+    else:
+        beta = _get(spec, "fluid", "compressibility")
+    return Fluid(beta, _get(spec, "fluid", "density"), _get(spec, "fluid", "viscosity"))
+
+
+def build_restrictor(spec, fluid: Fluid) -> AbstractRestrictor:
+    kind = _kind(spec, "valve", VALVE_KINDS)
+    _only(spec, "valve", VALVE_KINDS[kind], kind)
+
+    def g(key):
+        return _get(spec, "valve", key)
+
+    if kind == "slot":
+        main: AbstractRestrictor = SlotValve(g("width"), g("opening"), g("discharge_coefficient"),
+                                             fluid.density, fluid.viscosity, g("length"), g("laminar"))
+    elif kind == "orifice":
+        main = CircularOrifice(g("diameter"), g("discharge_coefficient"), fluid.density,
+                               fluid.viscosity, g("length"), g("laminar"))
+    elif kind == "pseudosection":
+        if g("control_table") is None or g("pseudosection_table") is None:
+            raise InputError("valve.kind = 'pseudosection' needs valve.control_table and valve.pseudosection_table.")
+        main = Pseudosection(tuple(g("control_table")), tuple(g("pseudosection_table")), g("control"),
+                             g("u_min"), g("u_max"))
+    elif kind == "polynomial":
+        if g("coefficient") is None:
+            raise InputError("valve.kind = 'polynomial' needs valve.coefficient (q_E of Eq. 8).")
+        main = PolynomialLaw(g("coefficient"), g("exponent"))
+    else:
+        if g("coefficients") is None or g("exponents") is None:
+            raise InputError("valve.kind = 'rational' needs valve.coefficients and valve.exponents.")
+        main = RationalPolynomialLaw(tuple(g("coefficients")), tuple(g("exponents")))
+    if "relief" in spec:
+        missing = [k for k in ("max_area", "crack_pressure", "full_open_pressure") if k not in spec["relief"]]
+        if missing:
+            raise InputError(f"[relief] needs {', '.join('relief.' + k for k in missing)}.")
+        relief = ReliefValve(_get(spec, "relief", "max_area"), _get(spec, "relief", "crack_pressure"),
+                             _get(spec, "relief", "full_open_pressure"),
+                             _get(spec, "relief", "discharge_coefficient"), fluid.density)
+        main = parallel(main, relief)
+    return main
+
+
+def build_activity(spec) -> AbstractActivity:
+    kind = _kind(spec, "activity", ACTIVITY_KINDS)
+    _only(spec, "activity", ACTIVITY_KINDS[kind] | ACTIVITY_COMMON, kind)
+    table = spec.get("activity", {})
+
+    def need(key):
+        if key not in table:
+            raise InputError(f"activity.kind = '{kind}' needs activity.{key}.")
+        return table[key]
+
+    if kind == "constant":
+        activity: AbstractActivity = ConstantActivity()
+    elif kind == "piecewise":
+        activity = PiecewiseCubicActivity.from_degrees(need("azimuth_deg"), need("perturbation"))
+    elif kind == "harmonic":
+        amplitude = need("amplitude")
+        phase = table.get("phase_deg", 0.0)
+        if isinstance(amplitude, list) or isinstance(phase, list):
+            raise InputError("activity.kind = 'harmonic' takes one activity.amplitude and one activity.phase_deg.")
+        activity = SingleHarmonicActivity(need("order"), float(amplitude), math.radians(phase))
+    else:
+        form = table.get("form", "normalized")
+        if form not in MULTIHARMONIC_FORMS:
+            raise InputError(
+                f"activity.form = '{form}' is unknown{suggest(form, MULTIHARMONIC_FORMS)}; "
+                f"allowed: {', '.join(MULTIHARMONIC_FORMS)}."
+            )
+        if form == "amplitude-phase" or ("amplitude" in table and form == "normalized"):
+            for key in ("cos", "sin", "mean"):
+                if key in table:
+                    raise InputError(f"activity.{key} cannot be combined with activity.amplitude / phase_deg.")
+            amplitude = need("amplitude")
+            phase = table.get("phase_deg", [0.0] * len(amplitude) if isinstance(amplitude, list) else 0.0)
+            amplitude = amplitude if isinstance(amplitude, list) else [amplitude]
+            phase = phase if isinstance(phase, list) else [phase]
+            activity = MultiharmonicActivity.from_amplitude_phase(amplitude, np.radians(phase))
+        else:
+            if "amplitude" in table or "phase_deg" in table:
+                raise InputError(
+                    f"activity.form = '{form}' takes activity.cos and activity.sin, not amplitude/phase_deg."
+                )
+            cos, sin = table.get("cos", []), table.get("sin", [])
+            if form == "absolute":
+                activity = MultiharmonicActivity.from_absolute(need("mean"), cos, sin)
+            else:
+                if "mean" in table:
+                    raise InputError("activity.mean belongs to activity.form = 'absolute' (Eq. 26).")
+                activity = MultiharmonicActivity(tuple(cos), tuple(sin))
+    if table.get("saturate", False):
+        lower = table.get("minimum")
+        if lower is None:
+            raise InputError("activity.saturate = true needs activity.minimum (normalized, > 0).")
+        activity = SaturatedActivity(activity, float(lower), float(table.get("maximum", np.inf)))
+    elif "minimum" in table or "maximum" in table:
+        raise InputError("activity.minimum / activity.maximum only apply with activity.saturate = true.")
+    return activity
+
+
+def build_excitation(spec, base_dir: Path | None) -> AbstractExcitation:
+    kind = _kind(spec, "excitation", EXCITATION_KINDS)
+    _only(spec, "excitation", EXCITATION_KINDS[kind], kind)
+    table = spec.get("excitation", {})
+    if kind == "harmonic":
+        return HarmonicMotion(_get(spec, "excitation", "amplitude"), _get(spec, "excitation", "frequency"))
+    if kind == "multiharmonic":
+        return MultiharmonicMotion(_get(spec, "excitation", "frequency"), tuple(table.get("cos", [])),
+                                   tuple(table.get("sin", [])), table.get("mean", 0.0))
+    if "file" not in table:
+        raise InputError("excitation.kind = 'sampled' needs excitation.file (a CSV record).")
+    path = Path(table["file"])
+    if not path.is_absolute() and base_dir is not None:
+        path = base_dir / path
+    return SampledMotion.from_csv(path, table.get("frequency"))
+
+
+def build_solver(spec) -> AbstractPeriodicSolver:
+    table = spec.get("solver", {})
+    method = _get(spec, "solver", "method")
+    if method not in SOLVERS:
+        raise InputError(
+            f"solver.method = '{method}' is unknown{suggest(method, SOLVERS)}; allowed: {', '.join(SOLVERS)}."
+        )
+    common = {k: table[k] for k in ("rtol", "tolerance", "integrator") if k in table}
+    own = {"shooting": ("max_iterations",), "marching": ("max_periods", "start")}[method]
+    for key in table:
+        if key not in common and key != "method" and key not in own:
+            raise InputError(f"solver.{key} does not apply to solver.method = '{method}'.")
+    extra = {k: table[k] for k in own if k in table}
+    return SOLVERS[method](**common, **extra)
+
+
+@dataclass
+class Case:
+    """A validated case: the physical objects and the settings to solve and report it."""
+
+    geometry: DamperGeometry
+    fluid: Fluid
+    valve: ActiveValve
+    excitation: AbstractExcitation
+    solver: AbstractPeriodicSolver
+    harmonics: int = 8
+    points: int = 361
+    mapping: dict[str, dict[str, Any]] = field(default_factory=dict)
+    name: str = "case"
+
+    def model(self) -> AbstractDamperModel:
+        """The state equation: compressible (Eq. 16) or, for beta0 = 0, memoryless (Eq. 8)."""
+        cls = IncompressibleDamper if self.fluid.incompressible else SingleStateDamper
+        return cls(self.geometry, self.fluid, self.valve, self.excitation)
+
+    def with_values(self, changes: Mapping[str, Any]) -> Case:
+        """A new case with dotted keys changed, e.g. ``{"activity.phase_deg": 90}``."""
+        mapping = copy.deepcopy(self.mapping)
+        for dotted, value in changes.items():
+            table, _, key = dotted.partition(".")
+            if not key:
+                raise InputError(f"'{dotted}' is not a dotted case key like 'activity.phase_deg'.")
+            mapping.setdefault(table, {})[key] = value
+        return load_case(mapping, name=self.name)
+
+
+def load_case(source: str | Path | Mapping[str, Any] | None = None, name: str | None = None) -> Case:
+    """A case from a TOML file path, a mapping of the TOML's structure, or None (Table 2)."""
+    base_dir = None
+    if source is None:
+        mapping: Mapping[str, Any] = {}
+        name = name or "table2"
+    elif isinstance(source, str | Path):
+        path = Path(source)
+        try:
+            text = path.read_text()
+        except OSError as exc:
+            raise InputError(f"cannot read case file '{path}': {exc.strerror}.") from None
+        try:
+            mapping = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise InputError(f"case file '{path}' is not valid TOML: {exc}.") from None
+        base_dir = path.parent
+        name = name or path.stem
+    else:
+        mapping = source
+    spec = validate_mapping(mapping)
+    fluid = build_fluid(spec)
+    geometry = DamperGeometry(_get(spec, "damper", "piston_area"), _get(spec, "damper", "chamber_volume"),
+                              _get(spec, "damper", "volume_ratio"))
+    restrictor = build_restrictor(spec, fluid)
+    activity = build_activity(spec)
+    parameter = spec.get("activity", {}).get("parameter", "")
+    valve = ActiveValve(restrictor, activity, parameter)
+    excitation = build_excitation(spec, base_dir)
+    harmonics = _get(spec, "output", "harmonics")
+    points = _get(spec, "output", "points")
+    if harmonics < 0:
+        raise InputError(f"output.harmonics = {harmonics} must be >= 0.")
+    if points < 3:
+        raise InputError(f"output.points = {points} must be >= 3.")
+    case = Case(geometry, fluid, valve, excitation, build_solver(spec), harmonics, points, spec, name or "case")
+    case.model()  # checks the stroke against the chambers now, at the boundary
+    return case

@@ -1,0 +1,117 @@
+"""The ``semidamp`` command.
+
+Bad input prints one readable message and exits with status 2; a solver that does not
+converge exits with status 1. Files are written atomically: nothing half-written stays.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+from collections.abc import Sequence
+from pathlib import Path
+
+from semidamp.errors import ConvergenceError, InputError
+
+EXIT_BAD_INPUT = 2
+EXIT_NOT_CONVERGED = 1
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # argparse's own usage errors: one line, status 2
+        self.exit(EXIT_BAD_INPUT, f"semidamp: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="semidamp", description="Semi-active hydraulic dampers in periodic working environments.")
+    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
+    commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    solve = commands.add_parser("solve", help="periodic steady state of one case and its summary")
+    solve.add_argument("case", nargs="?", help="case file (TOML); omitted: the paper's Table 2 passive case")
+    solve.add_argument("--json", action="store_true", help="print one JSON object (SI units)")
+    solve.add_argument("--csv", metavar="FILE", help="write F_D, dp, flows, ... on a uniform azimuth grid")
+    solve.add_argument("--plot", metavar="FILE", help="write a figure (PNG, SVG or PDF by extension)")
+    return parser
+
+
+def _version() -> str:
+    from semidamp import __version__
+
+    return __version__
+
+
+def _check_output_path(option: str, path: str, suffixes: tuple[str, ...]) -> Path:
+    target = Path(path)
+    if target.suffix.lower() not in suffixes:
+        raise InputError(f"{option} {path}: the file name must end in {' or '.join(suffixes)}.")
+    if not target.parent.exists() and str(target.parent) not in ("", "."):
+        raise InputError(f"{option} {path}: the folder '{target.parent}' does not exist.")
+    return target
+
+
+def save_figure(fig, path: Path) -> None:
+    """Save a Matplotlib figure atomically (temporary file, then rename)."""
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent or ".")
+    os.close(fd)
+    try:
+        fig.savefig(tmp, format=path.suffix.lstrip(".").lower(), dpi=150)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def format_summary(result) -> str:
+    s = result.summary
+    r = s.solver
+    lines = [
+        f"case               {result.case.name}",
+        f"peak force         {s.peak_force:12.6g} N",
+        f"max force          {s.max_force:12.6g} N  at psi = {s.azimuth_max_deg:7.2f} deg",
+        f"min force          {s.min_force:12.6g} N  at psi = {s.azimuth_min_deg:7.2f} deg",
+        f"work per cycle     {s.work_per_cycle:12.6g} J",
+        f"energy identity    relative residual {s.energy['relative_residual']:.1e}",
+        "harmonics          order   amplitude [N]   phase [deg]",
+    ]
+    for h in s.harmonics.to_list():
+        lines.append(f"                   {h['order']:5d}   {h['amplitude']:13.6g}   {h['phase_deg']:11.3f}")
+    lines.append(f"solver             {r.method} ({r.integrator or '-'}): {r.message}; {r.nfev} evaluations")
+    return "\n".join(lines)
+
+
+def run_solve(args: argparse.Namespace) -> int:
+    from semidamp.api import solve
+    from semidamp.cases import load_case
+
+    csv_path = _check_output_path("--csv", args.csv, (".csv",)) if args.csv else None
+    plot_path = _check_output_path("--plot", args.plot, (".png", ".svg", ".pdf")) if args.plot else None
+    result = solve(load_case(args.case))
+    summary = result.to_dict()  # computes everything before any file is written
+    if csv_path:
+        result.write_csv(csv_path)
+    if plot_path:
+        save_figure(result.plot(), plot_path)
+    print(json.dumps(summary, indent=2) if args.json else format_summary(result))
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return {"solve": run_solve}[args.command](args)
+    except InputError as exc:
+        print(f"semidamp: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except ConvergenceError as exc:
+        print(f"semidamp: not converged: {exc}", file=sys.stderr)
+        return EXIT_NOT_CONVERGED
+    except KeyboardInterrupt:
+        print("semidamp: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

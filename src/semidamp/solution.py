@@ -1,0 +1,126 @@
+"""A periodic solution as data: the orbit, its outputs on any grid, and how it was found."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+TWO_PI = 2.0 * np.pi
+
+
+@dataclass(frozen=True)
+class SolverReport:
+    """Outcome of a periodic solve.
+
+    ``residual`` is the periodicity residual max|x(2 pi) - x(0)| relative to the state
+    scale; ``nfev`` counts right-hand-side evaluations, ``periods`` integrated periods.
+    """
+
+    method: str
+    converged: bool
+    iterations: int
+    residual: float
+    tolerance: float
+    nfev: int
+    periods: int
+    message: str
+    njev: int = 0
+    integrator: str = ""
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+class Trajectory:
+    """The state x(psi) on [0, 2 pi] as the integrator's piecewise dense output.
+
+    Breakpoints are the integrator's steps, which it shrank where the solution is
+    least smooth (dp crossing zero), so quadrature per segment inherits its accuracy.
+    """
+
+    def __init__(self, breakpoints: np.ndarray, pieces: list, n_states: int) -> None:
+        self.breakpoints = np.asarray(breakpoints, dtype=float)
+        self._pieces = pieces
+        self.n_states = n_states
+
+    def _segments(self, psi: np.ndarray) -> np.ndarray:
+        index = np.searchsorted(self.breakpoints, psi, side="right") - 1
+        return np.clip(index, 0, len(self._pieces) - 1)
+
+    def _evaluate(self, psi: np.ndarray, derivative: bool) -> np.ndarray:
+        psi = np.mod(np.asarray(psi, dtype=float), TWO_PI)
+        flat = psi.ravel()
+        out = np.empty((self.n_states, flat.size))
+        seg = self._segments(flat)
+        order = np.argsort(seg, kind="stable")
+        bounds = np.flatnonzero(np.diff(seg[order])) + 1
+        for group in np.split(order, bounds):
+            if group.size == 0:
+                continue
+            j = seg[group[0]]
+            piece = self._pieces[j]
+            t = flat[group]
+            if not derivative:
+                out[:, group] = piece(t)[: self.n_states]
+                continue
+            # Fourth-order central difference on this segment's own polynomial: exact
+            # to rounding for the interpolant, and never straddles a step boundary.
+            h = 1e-3 * (self.breakpoints[j + 1] - self.breakpoints[j])
+            d = (
+                -piece(t + 2 * h) + 8 * piece(t + h) - 8 * piece(t - h) + piece(t - 2 * h)
+            ) / (12.0 * h)
+            out[:, group] = d[: self.n_states]
+        return out.reshape((self.n_states,) + psi.shape)
+
+    def __call__(self, psi: np.ndarray | float) -> np.ndarray:
+        return self._evaluate(psi, derivative=False)
+
+    def derivative(self, psi: np.ndarray | float) -> np.ndarray:
+        """dx/dpsi of the interpolant itself (not of the model)."""
+        return self._evaluate(psi, derivative=True)
+
+
+@dataclass
+class PeriodicSolution:
+    """The periodic steady state of a model.
+
+    ``trajectory`` is None for a memoryless (incompressible) model. Outputs are
+    computed on demand at any azimuth; :meth:`grid` samples them uniformly.
+    """
+
+    model: Any
+    trajectory: Trajectory | None
+    report: SolverReport
+    _cache: dict = field(default_factory=dict, repr=False)
+
+    def state(self, psi: np.ndarray | float) -> np.ndarray | None:
+        if self.trajectory is None:
+            return None
+        return self.trajectory(psi)
+
+    def outputs(self, psi: np.ndarray | float) -> dict[str, np.ndarray]:
+        """All model outputs at azimuths psi (rad)."""
+        psi = np.asarray(psi, dtype=float)
+        if self.trajectory is None:
+            return self.model.outputs(psi, None)
+        return self.model.outputs(psi, self.trajectory(psi), self.trajectory.derivative(psi))
+
+    def grid(self, points: int = 361, endpoint: bool = True) -> dict[str, np.ndarray]:
+        """Outputs on a uniform azimuth grid over [0, 2 pi] (``endpoint`` closes loops)."""
+        psi = np.linspace(0.0, TWO_PI, points, endpoint=endpoint)
+        return self.outputs(psi)
+
+    def breakpoints(self, max_width: float = TWO_PI / 64) -> np.ndarray:
+        """Segment ends for quadrature: solver steps and kinks, no wider than ``max_width``."""
+        if self.trajectory is not None:
+            base = self.trajectory.breakpoints  # the solver already stopped at the kinks
+        else:
+            base = np.concatenate(([0.0, TWO_PI], self.model.kinks()))
+        base = np.unique(np.clip(base, 0.0, TWO_PI))
+        pieces = [base[:1]]
+        for a, b in zip(base[:-1], base[1:], strict=True):
+            n = max(1, int(np.ceil((b - a) / max_width)))
+            pieces.append(np.linspace(a, b, n + 1)[1:])
+        return np.concatenate(pieces)

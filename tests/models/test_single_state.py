@@ -1,0 +1,114 @@
+"""The compressible single-state model (Eq. 16): closed forms and invariants."""
+
+import numpy as np
+import pytest
+from scipy.integrate import quad
+
+import semidamp as sd
+from semidamp.models import SingleStateDamper
+
+OMEGA = 2 * np.pi * 3.0
+Y = 0.01
+A = 0.0035
+
+
+def maxwell_case(volume, beta, d1):
+    return {"damper": {"chamber_volume": volume}, "fluid": {"compressibility": beta},
+            "valve": {"kind": "polynomial", "coefficient": d1, "exponent": 1.0}}
+
+
+def test_linear_restrictor_is_a_maxwell_element():
+    # Chambers so large that K = 2 B0 / V0 is constant to 1e-15 while K keeps the
+    # Table 2 value: then dp' + (K/D1) dp = K A v has the classic steady state.
+    k = 2 / (1.39e-9 * 3e-4)
+    volume = 1e3
+    beta = 2 / (k * volume)
+    d1 = k / OMEGA  # relaxation rate K/D1 equal to the forcing frequency: a fat loop
+    r = sd.solve(maxwell_case(volume, beta, d1))
+    a = k / d1
+    c1 = A * k * A * OMEGA * Y * a / (a**2 + OMEGA**2)
+    s1 = A * k * A * OMEGA * Y * OMEGA / (a**2 + OMEGA**2)
+    h = r.summary.harmonics
+    peak = np.hypot(c1, s1)
+    assert h.cos[1] == pytest.approx(c1, abs=1e-9 * peak)
+    assert h.sin[1] == pytest.approx(s1, abs=1e-9 * peak)
+    assert np.all(np.abs(h.amplitude[np.arange(9) != 1]) < 1e-9 * peak)
+    assert r.summary.peak_force == pytest.approx(peak, rel=1e-9)
+    assert r.summary.work_per_cycle == pytest.approx(np.pi * A**2 * k * OMEGA * Y**2 * a / (a**2 + OMEGA**2),
+                                                     rel=1e-9)
+
+
+def test_linear_restrictor_with_moving_volumes_matches_the_periodic_formula():
+    # dp' = -a(psi) dp + b(psi) has the periodic solution
+    # dp(0) = int_0^2pi exp(-(G(2pi) - G(s))) b(s) ds / (1 - exp(-G(2pi))), G' = a.
+    d1 = 4e11
+    case = sd.load_case(maxwell_case(3e-4, 1.39e-9, d1))
+    model = case.model()
+    beta, v0 = 1.39e-9, 3e-4
+
+    def k_of(psi):
+        y = Y * np.sin(psi)
+        return (1 / (v0 - A * y) + 1 / (v0 + A * y)) / beta
+
+    def rate(psi):
+        return k_of(psi) / d1 / OMEGA
+
+    def source(psi):
+        return k_of(psi) * A * OMEGA * Y * np.cos(psi) / OMEGA
+
+    total = quad(rate, 0, 2 * np.pi, epsabs=0, epsrel=1e-13)[0]
+
+    def integrand(s):
+        return np.exp(-(total - quad(rate, 0, s, epsabs=0, epsrel=1e-13)[0])) * source(s)
+
+    dp0 = quad(integrand, 0, 2 * np.pi, epsabs=0, epsrel=1e-13, limit=200)[0] / (1 - np.exp(-total))
+    solution = case.solver.solve(model)
+    assert solution.state(0.0)[0] == pytest.approx(dp0, rel=1e-8)
+
+
+@pytest.mark.parametrize("name", ["table2-passive", "table1-perturbed", "eq30-3R-90deg", "orifice-50beta0"])
+@pytest.mark.parametrize("method", ["shooting", "marching"])
+def test_energy_identity_and_flow_balance_hold(paper_results, name, method):
+    s = paper_results[name][method].summary
+    assert s.energy["relative_residual"] < 1e-8
+    assert s.work_per_cycle > 0  # a passive cycle dissipates
+    assert s.energy["dissipated"] > 0
+    assert s.flow_balance_residual < 1e-6
+
+
+def test_flow_balance_exposes_a_wrong_solution():
+    # A solution of another damper (different opening) violates this one's balance.
+    good = sd.solve({})
+    other = sd.load_case({"valve": {"opening": 0.0021}}).model()
+    wrong = sd.PeriodicSolution(other, good.solution.trajectory, good.solution.report)
+    from semidamp.analysis import Analysis
+
+    assert Analysis(wrong).flow_balance_residual > 1e-2
+    assert Analysis(wrong).energy["relative_residual"] > 1e-2
+
+
+def test_force_resists_positive_velocity_and_sign_conventions():
+    r = sd.solve({})
+    g = r.grid(721)
+    assert g["force"][0] > 0 and g["velocity"][0] > 0  # psi = 0: y_P = 0, moving into chamber 1
+    assert np.allclose(g["force"], A * g["pressure_difference"])
+    assert np.allclose(g["displacement"], Y * np.sin(g["azimuth"]))
+
+
+def test_asymmetric_chambers_change_the_response():
+    sym = sd.solve({}).summary
+    asym = sd.solve({"damper": {"volume_ratio": 0.3}}).summary
+    # a smaller chamber 2 stiffens the fluid column: less lag, a higher peak
+    assert asym.peak_force > sym.peak_force
+    assert asym.energy["relative_residual"] < 1e-8
+
+
+def test_stroke_that_empties_a_chamber_is_rejected():
+    with pytest.raises(sd.InputError, match="empties chamber 1"):
+        sd.load_case({"excitation": {"amplitude": 0.1}})
+
+
+def test_model_needs_compressibility():
+    case = sd.load_case({"fluid": {"compressibility": 0.0}})
+    with pytest.raises(sd.InputError, match="IncompressibleDamper"):
+        SingleStateDamper(case.geometry, case.fluid, case.valve, case.excitation)

@@ -1,0 +1,121 @@
+"""Shooting and marching: agreement, convergence order, reports, failures, N states."""
+
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+import semidamp as sd
+from semidamp.analysis import Analysis
+from semidamp.models.base import AbstractDamperModel
+from semidamp.solvers import Shooting, TimeMarching
+
+from ..conftest import PAPER_CASES
+
+
+@pytest.mark.parametrize("name", list(PAPER_CASES))
+def test_both_solvers_agree_to_1e8_of_the_peak_force(paper_results, name):
+    a = paper_results[name]["shooting"].summary
+    b = paper_results[name]["marching"].summary
+    peak = a.peak_force
+    assert np.max(np.abs(a.harmonics.cos - b.harmonics.cos)) < 1e-8 * peak
+    assert np.max(np.abs(a.harmonics.sin - b.harmonics.sin)) < 1e-8 * peak
+    assert abs(a.peak_force - b.peak_force) < 1e-8 * peak
+    assert abs(a.work_per_cycle - b.work_per_cycle) < 1e-8 * abs(a.work_per_cycle)
+
+
+@pytest.mark.parametrize("name", list(PAPER_CASES))
+def test_shooting_converges_in_few_iterations_within_a_work_budget(paper_results, name):
+    report = paper_results[name]["shooting"].solution.report
+    assert report.converged and report.residual <= report.tolerance
+    assert report.iterations <= 4
+    assert report.nfev < 60_000
+    assert "converged" in report.message
+
+
+def test_integrator_choice_agrees_with_radau():
+    radau = sd.solve({"activity": {"kind": "harmonic", "order": 2, "amplitude": 0.3, "phase_deg": 40},
+                      "solver": {"method": "marching", "integrator": "Radau"}}).summary
+    dop = sd.solve({"activity": {"kind": "harmonic", "order": 2, "amplitude": 0.3, "phase_deg": 40}}).summary
+    assert np.max(np.abs(radau.harmonics.cos - dop.harmonics.cos)) < 1e-7 * dop.peak_force
+    assert abs(radau.work_per_cycle / dop.work_per_cycle - 1) < 1e-7
+
+
+@pytest.mark.parametrize("activity", [{}, {"activity": {"kind": "piecewise", "perturbation": [0, 0, -0.75, -0.75, 0, 0],
+                                                    "azimuth_deg": [0, 45, 75, 105, 135, 360]}}],
+                         ids=["passive", "table1"])
+def test_marching_error_falls_in_proportion_to_its_tolerance(activity):
+    model = sd.load_case(activity).model()
+    reference = Analysis(TimeMarching(rtol=1e-13, tolerance=1e-13).solve(model)).summary()
+    tolerances = np.array([1e-4, 1e-5, 1e-6, 1e-7])
+    errors = []
+    for tol in tolerances:
+        s = Analysis(TimeMarching(rtol=tol, tolerance=1e-12).solve(model)).summary()
+        gap = np.hypot(s.harmonics.cos - reference.harmonics.cos, s.harmonics.sin - reference.harmonics.sin)
+        errors.append(np.max(gap) / reference.peak_force)
+    errors = np.array(errors)
+    slope = np.polyfit(np.log10(tolerances), np.log10(errors), 1)[0]
+    assert 0.8 < slope < 1.6, (slope, errors)  # error proportional to the tolerance
+    assert np.all(errors < 0.1 * tolerances)
+
+
+def test_marching_from_zero_finds_the_same_orbit():
+    case = sd.load_case({"fluid": {"compressibility": 50 * 1.39e-9}})
+    model = case.model()
+    cold = TimeMarching(start="zero").solve(model)
+    warm = TimeMarching().solve(model)
+    assert cold.report.periods >= 3  # at 50 beta0 the transient lasts several periods
+    assert abs(cold.state(0.0)[0] - warm.state(0.0)[0]) < 1e-9 * model.state_scale()[0]
+
+
+def test_non_convergence_raises_by_default_and_is_reported_on_request():
+    model = sd.load_case({"fluid": {"compressibility": 50 * 1.39e-9}}).model()
+    with pytest.raises(sd.ConvergenceError, match="Try increasing `max_periods`") as info:
+        TimeMarching(start="zero", max_periods=1).solve(model)
+    assert not info.value.report.converged
+    outcome = Shooting(max_iterations=1, raise_on_failure=False).solve(model)
+    assert not outcome.report.converged and outcome.report.residual > outcome.report.tolerance
+    assert "max_iterations" in outcome.report.message
+
+
+def test_bad_solver_settings_are_input_errors():
+    with pytest.raises(sd.InputError, match="rtol"):
+        Shooting(rtol=0.0)
+    with pytest.raises(sd.InputError, match="integrator"):
+        TimeMarching(integrator="Euler")
+
+
+@dataclass(frozen=True)
+class ForcedOscillator(AbstractDamperModel):
+    """x'' + 2 zeta x' + x = cos(psi) in psi: a two-state model with a closed form."""
+
+    zeta: float
+    excitation: sd.HarmonicMotion = sd.HarmonicMotion()
+    state_names = ("position", "rate")
+
+    def rhs(self, psi, x):
+        return np.array([x[1], np.cos(psi) - 2 * self.zeta * x[1] - x[0] * 4.0])
+
+    def jacobian(self, psi, x):
+        return np.array([[0.0, 1.0], [-4.0, -2 * self.zeta]])
+
+    def outputs(self, psi, x, dxdpsi=None):
+        return {"force": x[0], "displacement": np.sin(psi), "velocity": np.cos(psi) * self.angular_frequency}
+
+    def initial_state(self):
+        return np.zeros(2)
+
+    def state_scale(self):
+        return np.ones(2)
+
+
+@pytest.mark.parametrize("solver", [Shooting(), TimeMarching()], ids=["shooting", "marching"])
+def test_solvers_handle_any_number_of_states(solver):
+    # x'' + 2 zeta x' + 4 x = cos psi: x = Re[e^{i psi} / (4 - 1 + 2 i zeta)]
+    model = ForcedOscillator(zeta=0.3)
+    solution = solver.solve(model)
+    z = 1 / (3 + 0.6j)
+    assert solution.state(0.0)[0] == pytest.approx(z.real, abs=1e-9)
+    h = Analysis(solution, orders=3).harmonics
+    assert h.cos[1] == pytest.approx(z.real, abs=1e-9)
+    assert h.sin[1] == pytest.approx(-z.imag, abs=1e-9)

@@ -1,0 +1,36 @@
+import json
+
+import numpy as np
+
+import semidamp as sd
+
+
+def test_solve_accepts_a_case_a_mapping_a_path_or_nothing(tmp_path):
+    path = tmp_path / "c.toml"
+    path.write_text("[excitation]\namplitude = 0.008\n")
+    by_path = sd.solve(path)
+    by_mapping = sd.solve({"excitation": {"amplitude": 0.008}})
+    by_case = sd.solve(sd.load_case(path))
+    assert by_path.peak_force == by_mapping.peak_force == by_case.peak_force
+    assert sd.solve().peak_force > by_path.peak_force  # larger stroke, larger force
+
+
+def test_to_dict_is_json_ready():
+    data = sd.solve().to_dict()
+    assert json.loads(json.dumps(data)) == data
+
+
+def test_solve_many_keeps_the_order_of_the_cases():
+    cases = [{"activity": {"kind": "harmonic", "order": 3, "amplitude": 0.25, "phase_deg": p}} for p in (0, 120, 240)]
+    many = sd.solve_many(cases)
+    one = [sd.solve(c) for c in cases]
+    assert [r.peak_force for r in many] == [r.peak_force for r in one]
+    assert len({round(r.peak_force, 3) for r in many}) == 3
+
+
+def test_shooting_and_marching_are_both_available():
+    case = sd.load_case({})
+    a = sd.solve(case, sd.Shooting())
+    b = sd.solve(case, sd.TimeMarching())
+    assert np.isclose(a.work_per_cycle, b.work_per_cycle, rtol=1e-9)
+    assert a.solution.report.method == "shooting" and b.solution.report.method == "marching"

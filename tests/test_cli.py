@@ -1,0 +1,77 @@
+import csv
+import json
+import subprocess
+import sys
+
+import pytest
+
+from semidamp.cli import main
+
+
+def run(capsys, *argv):
+    code = main(list(argv))
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_solve_default_case_prints_a_summary(capsys):
+    code, out, err = run(capsys, "solve")
+    assert code == 0 and err == ""
+    assert "peak force" in out and "work per cycle" in out and "converged" in out
+
+
+def test_solve_json_has_the_documented_keys(capsys):
+    code, out, _ = run(capsys, "solve", "--json")
+    data = json.loads(out)
+    for key in ("peak_force", "max_force", "min_force", "work_per_cycle", "harmonics", "solver"):
+        assert key in data
+    assert [h["order"] for h in data["harmonics"]] == list(range(9))
+    assert set(data["harmonics"][1]) == {"order", "cos", "sin", "amplitude", "phase_deg"}
+    assert data["solver"]["converged"] is True and data["solver"]["iterations"] >= 1
+    assert data["work_per_cycle"] > 0
+
+
+def test_solve_writes_csv_and_plot(tmp_path, capsys):
+    case = tmp_path / "c.toml"
+    case.write_text('[activity]\nkind = "harmonic"\norder = 3\namplitude = 0.25\nphase_deg = 90\n')
+    code, _, err = run(capsys, "solve", str(case), "--csv", str(tmp_path / "g.csv"), "--plot", str(tmp_path / "p.png"))
+    assert code == 0, err
+    with (tmp_path / "g.csv").open() as handle:
+        rows = list(csv.DictReader(handle))
+    assert len(rows) == 361 and float(rows[-1]["azimuth_deg"]) == 360.0
+    assert "force_N" in rows[0] and "flow_compressibility_m3_per_s" in rows[0]
+    assert (tmp_path / "p.png").read_bytes()[:4] == b"\x89PNG"
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        ("[fluid]\ndensity = -1.0\n", "fluid.density"),
+        ("[valv]\n", "did you mean 'valve'"),
+        ("[activity]\nkind = 'harmonic'\norder = 1\namplitude = 1.1\n", "non-positive"),
+    ],
+)
+def test_bad_input_exits_2_with_one_message_and_writes_nothing(tmp_path, capsys, content, message):
+    case = tmp_path / "bad.toml"
+    case.write_text(content)
+    out_csv = tmp_path / "g.csv"
+    code, out, err = run(capsys, "solve", str(case), "--csv", str(out_csv))
+    assert code == 2 and out == ""
+    assert message in err and err.count("\n") == 1 and "Traceback" not in err
+    assert not out_csv.exists() and sorted(p.name for p in tmp_path.iterdir()) == ["bad.toml"]
+
+
+def test_bad_output_path_and_usage_errors(tmp_path, capsys):
+    code, _, err = run(capsys, "solve", "--plot", str(tmp_path / "p.gif"))
+    assert code == 2 and ".png" in err
+    with pytest.raises(SystemExit) as info:
+        main(["solve", "--bogus"])
+    assert info.value.code == 2
+
+
+def test_entry_point_runs_as_a_fresh_process(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[damper]\nvolume_ratio = 0\n")
+    proc = subprocess.run([sys.executable, "-m", "semidamp.cli", "solve", str(bad)], capture_output=True, text=True)
+    assert proc.returncode == 2
+    assert proc.stderr.startswith("semidamp: error: damper.volume_ratio") and "Traceback" not in proc.stderr

@@ -1,0 +1,154 @@
+import numpy as np
+import pytest
+
+from semidamp import InputError
+from semidamp.restrictors import (
+    CircularOrifice,
+    LaminarTurbulent,
+    PolynomialLaw,
+    Pseudosection,
+    RationalPolynomialLaw,
+    ReliefValve,
+    SlotValve,
+    parallel,
+    series,
+)
+
+DP = np.array([-8e6, -1e5, -3.0, 0.0, 1e-6, 2.5, 4e4, 1e6, 9e6])
+Q = np.array([-1e-3, -2e-5, -1e-9, 0.0, 1e-12, 3e-7, 5e-4, 2e-3])
+
+
+def test_slot_valve_matches_the_orifice_equation_by_hand():
+    # Eq. 28 with Table 2: Q = C_D b_V x_V sqrt(2 dp / rho)
+    q = SlotValve().flow(1.0e6)
+    assert q == pytest.approx(0.65 * 0.005 * 0.0019 * (2.0e6 / 820.0) ** 0.5, rel=1e-15)
+    assert SlotValve().flow(-1.0e6) == pytest.approx(-q, rel=1e-15)
+    # dp = rho / (2 (C_D A)^2) Q|Q|
+    d2 = 820.0 / (2.0 * (0.65 * 0.005 * 0.0019) ** 2)
+    assert SlotValve().pressure_drop(3e-4) == pytest.approx(d2 * 9e-8, rel=1e-14)
+
+
+def test_circular_orifice_area_and_laminar_coefficient():
+    o = CircularOrifice(diameter=0.004, laminar=True)
+    assert o.area == pytest.approx(np.pi * 0.004**2 / 4)
+    assert o.d1 == pytest.approx(128 * 0.03 * 0.001 / (np.pi * 0.004**4))
+    s = SlotValve(laminar=True)
+    assert s.d1 == pytest.approx(12 * 0.03 * 0.001 / (0.005 * 0.0019**3))
+
+
+@pytest.mark.parametrize(
+    "restrictor",
+    [
+        SlotValve(),
+        SlotValve(laminar=True),
+        CircularOrifice(),
+        CircularOrifice(laminar=True),
+        LaminarTurbulent(2e9, 1e13),
+        PolynomialLaw(2e9, 1.0),
+        PolynomialLaw(5e12, 2.0),
+        PolynomialLaw(1e10, 1.5),
+        Pseudosection([0.0, 0.5, 1.0, 2.0], [0.0, 1e-7, 3e-7, 5e-7], control=1.3),
+        RationalPolynomialLaw((1e9, 4e12, 1e14), (1.0, 2.0, 2.5)),
+        series(SlotValve(), CircularOrifice(), LaminarTurbulent(1e8, 1e12)),
+        parallel(SlotValve(), CircularOrifice()),
+    ],
+    ids=lambda r: type(r).__name__,
+)
+def test_flow_and_pressure_drop_are_inverse(restrictor):
+    assert np.allclose(restrictor.pressure_drop(restrictor.flow(DP)), DP, rtol=1e-12, atol=1e-12)
+    assert np.allclose(restrictor.flow(restrictor.pressure_drop(Q)), Q, rtol=1e-12, atol=1e-22)
+    # directional law: odd in dp
+    assert np.array_equal(restrictor.flow(-DP), -restrictor.flow(DP))
+
+
+@pytest.mark.parametrize(
+    "restrictor",
+    [SlotValve(laminar=True), CircularOrifice(), PolynomialLaw(1e10, 1.5),
+     RationalPolynomialLaw((1e9, 4e12), (1.0, 2.0)), series(SlotValve(), CircularOrifice()),
+     parallel(SlotValve(), ReliefValve(2e-5, 4e6, 8e6))],
+    ids=lambda r: type(r).__name__,
+)
+def test_flow_derivative_matches_central_differences(restrictor):
+    dp = np.array([-7e6, -2e5, 3e3, 5e6, 6.5e6])
+    h = 1e-6 * np.abs(dp)
+    fd = (restrictor.flow(dp + h) - restrictor.flow(dp - h)) / (2 * h)
+    assert np.allclose(restrictor.flow_derivative(dp), fd, rtol=1e-6)
+
+
+def test_turbulent_slope_is_infinite_at_zero_and_laminar_term_bounds_it():
+    with np.errstate(divide="ignore"):
+        assert np.isinf(SlotValve().flow_derivative(0.0))
+    s = SlotValve(laminar=True)
+    assert s.flow_derivative(0.0) == pytest.approx(1.0 / s.d1)
+
+
+def test_eq9_does_not_cancel_when_the_laminar_term_dominates():
+    law = LaminarTurbulent(1e12, 1e10)
+    dp = 1e-3  # D1^2 >> 4 D2 dp: the textbook root would lose every digit here
+    series_expansion = dp / law.d1 - law.d2 * dp**2 / law.d1**3
+    assert law.flow(dp) == pytest.approx(series_expansion, rel=1e-15)
+
+
+def test_series_and_parallel_of_orifices_have_closed_forms():
+    a, b = SlotValve(width=0.005), SlotValve(width=0.003)
+    # in series: 1 / A_eff^2 = 1/A_1^2 + 1/A_2^2 ; in parallel: areas add
+    area_series = (1 / a.area**2 + 1 / b.area**2) ** -0.5
+    eq_series = SlotValve(width=area_series / a.opening)
+    eq_parallel = SlotValve(width=(a.area + b.area) / a.opening)
+    assert np.allclose(series(a, b).flow(DP), eq_series.flow(DP), rtol=1e-12, atol=0)
+    assert np.allclose(parallel(a, b).flow(DP), eq_parallel.flow(DP), rtol=1e-14, atol=0)
+    assert np.allclose(parallel(a, b, a).flow(DP), (2 * a.flow(DP) + b.flow(DP)), rtol=1e-14)
+
+
+def test_polynomial_law_friction_linear_quadratic():
+    assert PolynomialLaw(3e6, 0.0).pressure_drop(-2e-4) == -3e6
+    assert PolynomialLaw(2e9, 1.0).flow(4e6) == pytest.approx(2e-3)
+    assert PolynomialLaw(5e12, 2.0).flow(5e6) == pytest.approx(1e-3)
+    with pytest.raises(InputError, match="friction"):
+        PolynomialLaw(3e6, 0.0).flow(1.0)
+
+
+def test_rational_polynomial_law_by_hand():
+    law = RationalPolynomialLaw((1e9, 4e12), (1.0, 2.0))
+    # 1e9 Q + 4e12 Q^2 = dp at Q = 1e-3: 1e6 + 4e6
+    assert law.flow(5e6) == pytest.approx(1e-3, rel=1e-13)
+
+
+def test_relief_valve_opens_between_crack_and_full_pressure():
+    r = ReliefValve(max_area=2e-5, crack_pressure=4e6, full_open_pressure=8e6)
+    assert r.flow(3.9e6) == 0.0
+    assert r.flow(6e6) == pytest.approx(0.65 * 1e-5 * (2 * 6e6 / 820) ** 0.5)
+    assert r.flow(-9e6) == pytest.approx(-0.65 * 2e-5 * (2 * 9e6 / 820) ** 0.5)
+    assert not r.has_pressure_drop
+    with pytest.raises(InputError, match="full_open_pressure"):
+        ReliefValve(2e-5, 8e6, 4e6)
+
+
+def test_relief_valve_caps_the_pressure_of_the_combination():
+    main = SlotValve(opening=0.0005)
+    relieved = parallel(main, ReliefValve(1e-4, 4e6, 4.5e6))
+    q = 1e-3
+    assert main.pressure_drop(q) > 4e7
+    assert 4e6 < relieved.pressure_drop(q) < 4.5e6
+
+
+def test_pseudosection_bounds_are_enforced():
+    with pytest.raises(InputError, match=r"outside \[u_min, u_max\]"):
+        Pseudosection([0.0, 1.0, 2.0], [0.0, 1e-7, 2e-7], control=1.0, u_min=1.2, u_max=2.0)
+    with pytest.raises(InputError, match="increasing"):
+        Pseudosection([0.0, 1.0, 1.0], [0.0, 1e-7, 2e-7])
+
+
+def test_with_parameter_broadcasts_and_rejects_unknown_names():
+    s = SlotValve()
+    openings = np.array([0.001, 0.002])
+    assert np.allclose(s.with_parameter("opening", openings).flow(1e6),
+                       [SlotValve(opening=0.001).flow(1e6), SlotValve(opening=0.002).flow(1e6)])
+    with pytest.raises(InputError, match="did you mean 'opening'"):
+        s.with_parameter("openning", 0.001)
+
+
+@pytest.mark.parametrize("kwargs", [{"width": -1.0}, {"opening": 0.0}, {"density": float("nan")}])
+def test_non_physical_values_are_rejected(kwargs):
+    with pytest.raises(InputError, match=next(iter(kwargs))):
+        SlotValve(**kwargs)
