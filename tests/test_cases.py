@@ -64,7 +64,7 @@ def test_relief_valve_and_bulk_modulus_keys():
          "not used by activity.kind = 'piecewise'"),
         ({"activity": {"kind": "piecewise", "azimuth_deg": [0, 90, 360], "perturbation": [0, -0.2, 0.1]}},
          "periodic"),
-        ({"solver": {"method": "newton"}}, "allowed: shooting, marching"),
+        ({"solver": {"method": "newton"}}, "allowed: auto, compiled, shooting, marching"),
         ({"solver": {"method": "shooting", "max_periods": 3}}, "does not apply"),
         ({"output": {"harmonics": -1}}, "output.harmonics"),
         ({"relief": {"max_area": 1e-5}}, "relief.crack_pressure"),

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import csv
 import os
+import sys
 import tempfile
 from collections.abc import Iterable, Mapping
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -15,6 +17,7 @@ import numpy as np
 
 from semidamp.analysis import Analysis, Summary
 from semidamp.cases import Case, load_case
+from semidamp.errors import ConvergenceError, InputError
 from semidamp.solution import PeriodicSolution
 from semidamp.solvers import AbstractPeriodicSolver
 
@@ -47,7 +50,7 @@ class Result:
 
     @cached_property
     def summary(self) -> Summary:
-        return self.analysis.summary()
+        return self.solution.summary(self.case.harmonics)
 
     @property
     def peak_force(self) -> float:
@@ -119,6 +122,131 @@ def solve(case: CaseLike = None, solver: AbstractPeriodicSolver | None = None) -
     return Result(case, solution)
 
 
-def solve_many(cases: Iterable[CaseLike], solver: AbstractPeriodicSolver | None = None) -> list[Result]:
-    """Solve a list of cases; results come back in the order of ``cases``."""
-    return [solve(case, solver) for case in cases]
+@dataclass
+class BatchSummary:
+    """Summaries of many solves as arrays (no trajectories): what a sweep keeps.
+
+    Rows follow the order of the cases; harmonics have shape (cases, orders + 1).
+    """
+
+    peak_force: np.ndarray
+    max_force: np.ndarray
+    min_force: np.ndarray
+    work_per_cycle: np.ndarray
+    harmonics_cos: np.ndarray
+    harmonics_sin: np.ndarray
+    converged: np.ndarray
+    iterations: np.ndarray
+    residual: np.ndarray
+    nfev: np.ndarray
+    messages: list[str]
+
+    def __len__(self) -> int:
+        return int(self.peak_force.size)
+
+    @property
+    def harmonics_amplitude(self) -> np.ndarray:
+        return np.hypot(self.harmonics_cos, self.harmonics_sin)
+
+    @property
+    def nbytes(self) -> int:
+        arrays = [getattr(self, name) for name in ("peak_force", "max_force", "min_force", "work_per_cycle",
+                                                      "harmonics_cos", "harmonics_sin", "converged", "iterations",
+                                                      "residual", "nfev")]
+        return sum(a.nbytes for a in arrays)
+
+
+def _solve_one(case: Case, solver: AbstractPeriodicSolver | None, summaries_only: bool):
+    active = solver or case.solver
+    try:
+        solution = active.solve(case.model())
+    except ConvergenceError as exc:
+        if not summaries_only:
+            raise
+        return None, str(exc)
+    if summaries_only:
+        return solution.summary(case.harmonics), solution.report.message
+    return Result(case, solution), solution.report.message
+
+
+def solve_many(
+    cases: Iterable[CaseLike],
+    solver: AbstractPeriodicSolver | None = None,
+    workers: int | None = None,
+    summaries_only: bool = False,
+    progress: bool = False,
+) -> list[Result] | BatchSummary:
+    """Solve many cases, on ``workers`` threads (default: every core).
+
+    The compiled kernels release the GIL, so threads run them in parallel. Every case
+    is solved on its own from its own initial guess, so results never depend on the
+    order of the cases or on the number of workers. With ``summaries_only`` the result
+    is a :class:`BatchSummary` of arrays (a failed case is a row with ``converged``
+    false and its message, instead of an exception): 10^5 cases take a few tens of MB.
+    """
+    cases = [_as_case(case) for case in cases]
+    workers = os.cpu_count() or 1 if workers is None else int(workers)
+    if workers < 1:
+        raise InputError(f"workers = {workers} must be >= 1.")
+    bar = _progress(len(cases), progress)
+
+    def run(case):
+        out = _solve_one(case, solver, summaries_only)
+        bar.update(1)
+        return out
+
+    try:
+        if workers == 1 or len(cases) < 2:
+            outcomes = [run(case) for case in cases]
+        else:
+            with ThreadPoolExecutor(max_workers=workers) as pool:
+                outcomes = list(pool.map(run, cases, chunksize=1))
+    finally:
+        bar.close()
+    if not summaries_only:
+        return [result for result, _ in outcomes]
+    return _batch(cases, outcomes)
+
+
+def _batch(cases: list[Case], outcomes) -> BatchSummary:
+    orders = {case.harmonics for case in cases}
+    if len(orders) > 1:
+        raise InputError(f"summaries_only needs one output.harmonics for all cases, got {sorted(orders)}.")
+    n = len(cases)
+    k = orders.pop() + 1 if cases else 1
+    nan = np.full(n, np.nan)
+    out = BatchSummary(nan.copy(), nan.copy(), nan.copy(), nan.copy(), np.full((n, k), np.nan),
+                       np.full((n, k), np.nan), np.zeros(n, bool), np.zeros(n, np.int64), nan.copy(),
+                       np.zeros(n, np.int64), [])
+    for i, (summary, message) in enumerate(outcomes):
+        out.messages.append(message)
+        if summary is None:
+            continue
+        out.peak_force[i] = summary.peak_force
+        out.max_force[i] = summary.max_force
+        out.min_force[i] = summary.min_force
+        out.work_per_cycle[i] = summary.work_per_cycle
+        out.harmonics_cos[i] = summary.harmonics.cos
+        out.harmonics_sin[i] = summary.harmonics.sin
+        out.converged[i] = summary.solver.converged
+        out.iterations[i] = summary.solver.iterations
+        out.residual[i] = summary.solver.residual
+        out.nfev[i] = summary.solver.nfev
+    return out
+
+
+class _NoBar:
+    def update(self, n: int = 1) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+
+def _progress(total: int, enabled: bool):
+    """A tqdm bar on a terminal when asked for; a silent stand-in otherwise."""
+    if not enabled or not sys.stderr.isatty():
+        return _NoBar()
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit="case", dynamic_ncols=True)

@@ -109,7 +109,7 @@ SCHEMA: dict[str, dict[str, tuple[Any, Any, str]]] = {
         "maximum": (NUMBER, None, ""),
     },
     "solver": {
-        "method": (str, "shooting", ""),
+        "method": (str, "auto", ""),
         "rtol": (NUMBER, 1e-10, ""),
         "tolerance": (NUMBER, 1e-10, ""),
         "integrator": (str, "auto", ""),
@@ -345,7 +345,8 @@ def build_solver(spec) -> AbstractPeriodicSolver:
             f"solver.method = '{method}' is unknown{suggest(method, SOLVERS)}; allowed: {', '.join(SOLVERS)}."
         )
     common = {k: table[k] for k in ("rtol", "tolerance", "integrator") if k in table}
-    own = {"shooting": ("max_iterations",), "marching": ("max_periods", "start")}[method]
+    own = {"auto": ("max_iterations",), "compiled": ("max_iterations",), "shooting": ("max_iterations",),
+           "marching": ("max_periods", "start")}[method]
     for key in table:
         if key not in common and key != "method" and key not in own:
             raise InputError(f"solver.{key} does not apply to solver.method = '{method}'.")
@@ -366,11 +367,14 @@ class Case:
     points: int = 361
     mapping: dict[str, dict[str, Any]] = field(default_factory=dict)
     name: str = "case"
+    _model: AbstractDamperModel | None = field(default=None, repr=False, compare=False)
 
     def model(self) -> AbstractDamperModel:
         """The state equation: compressible (Eq. 16) or, for beta0 = 0, memoryless (Eq. 8)."""
-        cls = IncompressibleDamper if self.fluid.incompressible else SingleStateDamper
-        return cls(self.geometry, self.fluid, self.valve, self.excitation)
+        if self._model is None:
+            cls = IncompressibleDamper if self.fluid.incompressible else SingleStateDamper
+            self._model = cls(self.geometry, self.fluid, self.valve, self.excitation)
+        return self._model
 
     def with_values(self, changes: Mapping[str, Any]) -> Case:
         """A new case with dotted keys changed, e.g. ``{"activity.phase_deg": 90}``."""

@@ -42,6 +42,10 @@ class AbstractExcitation(ABC):
         """dy_P/dt in m/s."""
         return self.angular_frequency * self.rate(psi)
 
+    def kinks(self) -> np.ndarray:
+        """Azimuths (rad) in (0, 2 pi) where the motion is not smooth."""
+        return np.empty(0)
+
     def stroke(self) -> tuple[float, float]:
         """(y_min, y_max) over one period, in m."""
         psi = np.linspace(0.0, TWO_PI, 4097)
@@ -200,3 +204,7 @@ class SampledMotion(AbstractExcitation):
 
     def rate(self, psi):
         return self._spline(np.mod(psi, TWO_PI), 1)
+
+    def kinks(self):
+        # The third derivative of a cubic spline jumps at every knot.
+        return np.mod(np.asarray(self._spline.x[:-1]), TWO_PI)

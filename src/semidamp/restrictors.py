@@ -396,7 +396,8 @@ class RationalPolynomialLaw(AbstractRestrictor):
 
     coefficients: tuple[float, ...]  # d_j in Pa (s/m^3)^k_j
     exponents: tuple[float, ...]  # k_j
-    parameters = ("coefficients",)
+    scale: float = 1.0  # multiplies every d_j: the parameter an activity may modulate
+    parameters = ("scale",)
 
     def __post_init__(self) -> None:
         d = np.asarray(self.coefficients, dtype=float)
@@ -411,16 +412,17 @@ class RationalPolynomialLaw(AbstractRestrictor):
             raise InputError("valve.exponents must all be > 0 (k_j = 0 is a friction law).")
         object.__setattr__(self, "coefficients", tuple(float(x) for x in d))
         object.__setattr__(self, "exponents", tuple(float(x) for x in k))
+        require_positive("valve.scale", self.scale, "")
 
     def pressure_drop(self, q: ArrayLike) -> np.ndarray:
         sign, mag = _signed(q)
         total = sum(d * mag**k for d, k in zip(self.coefficients, self.exponents, strict=True))
-        return sign * total
+        return sign * self.scale * total
 
     def pressure_drop_derivative(self, q: ArrayLike) -> np.ndarray:
         mag = np.abs(np.asarray(q, dtype=float))
         with np.errstate(divide="ignore"):
-            return sum(
+            return self.scale * sum(
                 d * k * mag ** (k - 1.0)
                 for d, k in zip(self.coefficients, self.exponents, strict=True)
                 if d > 0
@@ -430,7 +432,8 @@ class RationalPolynomialLaw(AbstractRestrictor):
         sign, mag = _signed(dp)
         # Every term alone reaches |dp| at a larger Q than the sum does: a bracket.
         upper = np.min(
-            [(mag / d) ** (1.0 / k) for d, k in zip(self.coefficients, self.exponents, strict=True) if d > 0],
+            [(mag / (self.scale * d)) ** (1.0 / k)
+             for d, k in zip(self.coefficients, self.exponents, strict=True) if d > 0],
             axis=0,
         )
         return sign * _invert_monotone(self.pressure_drop, mag, upper)

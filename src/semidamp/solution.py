@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
@@ -82,18 +83,32 @@ class Trajectory:
         return self._evaluate(psi, derivative=True)
 
 
-@dataclass
 class PeriodicSolution:
     """The periodic steady state of a model.
 
-    ``trajectory`` is None for a memoryless (incompressible) model. Outputs are
-    computed on demand at any azimuth; :meth:`grid` samples them uniformly.
+    ``trajectory`` is None for a memoryless (incompressible) model; a solver may instead
+    give a ``trajectory_factory`` that integrates it on first use. Outputs are computed on
+    demand at any azimuth; :meth:`grid` samples them uniformly.
     """
 
-    model: Any
-    trajectory: Trajectory | None
-    report: SolverReport
-    _cache: dict = field(default_factory=dict, repr=False)
+    def __init__(self, model: Any, trajectory: Trajectory | None, report: SolverReport,
+                 trajectory_factory: Callable[[], Trajectory | None] | None = None) -> None:
+        self.model = model
+        self._trajectory = trajectory
+        self._factory = trajectory_factory
+        self.report = report
+
+    @property
+    def trajectory(self) -> Trajectory | None:
+        if self._trajectory is None and self._factory is not None:
+            self._trajectory, self._factory = self._factory(), None
+        return self._trajectory
+
+    def summary(self, orders: int = 8):
+        """The cycle summary (:class:`semidamp.analysis.Summary`) with harmonics to ``orders``."""
+        from semidamp.analysis import Analysis
+
+        return Analysis(self, orders).summary()
 
     def state(self, psi: np.ndarray | float) -> np.ndarray | None:
         if self.trajectory is None:

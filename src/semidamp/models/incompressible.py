@@ -81,4 +81,5 @@ class IncompressibleDamper(AbstractDamperModel):
                 roots.append(a)
             elif va * vb < 0.0:
                 roots.append(brentq(lambda p: float(self.excitation.rate(p)), a, b, xtol=1e-15))
-        return np.unique(np.concatenate([np.mod(np.asarray(roots), 2.0 * np.pi), self.valve.activity.kinks()]))
+        return np.unique(np.concatenate([np.mod(np.asarray(roots), 2.0 * np.pi), self.valve.activity.kinks(),
+                                         self.excitation.kinks()]))

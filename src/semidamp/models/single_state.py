@@ -106,7 +106,7 @@ class SingleStateDamper(AbstractDamperModel):
         }
 
     def kinks(self):
-        return self.valve.activity.kinks()
+        return np.unique(np.concatenate([self.valve.activity.kinks(), self.excitation.kinks()]))
 
     def initial_state(self):
         if not self.valve.restrictor.has_pressure_drop:

@@ -33,10 +33,15 @@ class TimeMarching(AbstractPeriodicSolver):
             raise InputError(f"solver.max_periods = {self.max_periods!r} must be an integer >= 1.")
 
     def _solve(self, model: AbstractDamperModel) -> PeriodicSolution:
+        x = model.initial_state() if self.start == "quasi-static" else np.zeros(model.n_states)
+        return self.solve_from(model, x)
+
+    def solve_from(self, model: AbstractDamperModel, x0: np.ndarray) -> PeriodicSolution:
+        """March from the state x0 at psi = 0 (e.g. a periodic state found elsewhere)."""
         method = self.choose_integrator(model)
         scale = model.state_scale()
         atol = self.rtol * scale
-        x = model.initial_state() if self.start == "quasi-static" else np.zeros(model.n_states)
+        x = np.array(x0, dtype=float)
         nfev = njev = 0
         change = np.inf
         result = None

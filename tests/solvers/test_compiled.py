@@ -1,0 +1,127 @@
+"""The compiled fast path against the SciPy reference path."""
+
+import numpy as np
+import pytest
+
+import semidamp as sd
+from semidamp.solvers import Shooting
+from semidamp.solvers.compiled import CompiledShooting, NotCompilable, pack
+
+from ..conftest import PAPER_CASES
+
+TABLE1 = PAPER_CASES["table1-perturbed"]["activity"]
+
+
+def compare(mapping, tol=1e-8):
+    case = sd.load_case(mapping)
+    model = case.model()
+    fast = CompiledShooting().solve(model).summary(8)
+    ref = Shooting().solve(model).summary(8)
+    peak = ref.peak_force
+    assert np.max(np.abs(fast.harmonics.cos - ref.harmonics.cos)) < tol * peak
+    assert np.max(np.abs(fast.harmonics.sin - ref.harmonics.sin)) < tol * peak
+    assert abs(fast.peak_force - peak) < tol * peak
+    assert abs(fast.max_force - ref.max_force) < tol * peak and abs(fast.min_force - ref.min_force) < tol * peak
+    assert abs(fast.work_per_cycle - ref.work_per_cycle) < tol * abs(ref.work_per_cycle)
+    assert fast.energy["relative_residual"] < 1e-8
+    return fast, ref
+
+
+@pytest.mark.parametrize("name", list(PAPER_CASES))
+def test_fast_path_matches_the_reference_on_the_paper_cases(paper_results, name):
+    case = sd.load_case(PAPER_CASES[name])
+    fast = CompiledShooting().solve(case.model())
+    ref = paper_results[name]["shooting"].summary
+    s = fast.summary(8)
+    assert fast.report.converged and fast.report.method == "compiled"
+    for got, want in ((s.harmonics.cos, ref.harmonics.cos), (s.harmonics.sin, ref.harmonics.sin)):
+        assert np.max(np.abs(got - want)) < 1e-8 * ref.peak_force
+    assert abs(s.peak_force - ref.peak_force) < 1e-8 * ref.peak_force
+    assert abs(s.azimuth_max_deg - ref.azimuth_max_deg) < 1e-3
+
+
+@pytest.mark.parametrize(
+    "mapping",
+    [
+        {"valve": {"laminar": True}},
+        {"valve": {"kind": "orifice", "diameter": 0.003, "laminar": True}, "fluid": {"compressibility": 1.39e-8}},
+        {"damper": {"volume_ratio": 0.4}, "activity": TABLE1},
+        {"relief": {"max_area": 2e-5, "crack_pressure": 3e6, "full_open_pressure": 4e6}},
+        {"valve": {"kind": "pseudosection", "control_table": [0.0, 0.5, 1.0, 1.5, 2.0],
+                   "pseudosection_table": [0.0, 1.2e-7, 3.05e-7, 4.2e-7, 5e-7]},
+         "activity": {"kind": "harmonic", "order": 2, "amplitude": 0.3, "phase_deg": 45}},
+        {"valve": {"kind": "rational", "coefficients": [1e9, 1.07e13], "exponents": [1.0, 2.0]}},
+        {"valve": {"kind": "polynomial", "coefficient": 1e10, "exponent": 1.5}},
+        {"activity": {"kind": "multiharmonic", "cos": [0.1, 0.0, 0.2], "sin": [0.0, -0.15]}},
+        {"activity": {"kind": "multiharmonic", "form": "absolute", "mean": 0.0017, "cos": [0.0002]}},
+        {"activity": {"kind": "harmonic", "order": 1, "amplitude": 0.4, "phase_deg": 30, "parameter": "width"}},
+        {"activity": {"kind": "harmonic", "order": 2, "amplitude": 1.3, "saturate": True, "minimum": 0.2}},
+        {"excitation": {"kind": "multiharmonic", "frequency": 4.0, "sin": [0.008, 0.0, 0.002]}},
+    ],
+    ids=["laminar-slot", "laminar-orifice", "asymmetric-table1", "relief", "pseudosection", "rational",
+         "polynomial", "multiharmonic", "absolute-form", "active-width", "saturated", "multiharmonic-motion"],
+)
+def test_fast_path_covers_every_construct(mapping):
+    compare(mapping)
+
+
+def test_fast_path_drives_a_sampled_record(tmp_path):
+    deg = np.arange(0.0, 360.0, 1.0)
+    y = 0.01 * np.sin(np.radians(deg)) + 0.001 * np.sin(np.radians(3 * deg + 20))
+    (tmp_path / "lag.csv").write_text(
+        "azimuth_deg,displacement_m\n" + "\n".join(f"{float(d)!r},{float(v)!r}" for d, v in zip(deg, y, strict=True)))
+    compare({"excitation": {"kind": "sampled", "file": str(tmp_path / "lag.csv"), "frequency": 3.0}})
+
+
+def test_what_the_kernels_cannot_pack_falls_back_to_the_reference_path():
+    nested = sd.series(sd.parallel(sd.SlotValve(), sd.CircularOrifice(diameter=0.001)), sd.SlotValve())
+    with pytest.raises(NotCompilable, match="parallel branches"):
+        pack(sd.SingleStateDamper(sd.DamperGeometry(), sd.Fluid(), sd.ActiveValve(nested), sd.HarmonicMotion()))
+    # an active relief valve is not packed either; its reference path is cheap
+    case = sd.load_case({"relief": {"max_area": 2e-5, "crack_pressure": 3e6, "full_open_pressure": 4e6},
+                         "activity": {"kind": "harmonic", "order": 2, "amplitude": 0.2,
+                                      "parameter": "crack_pressure"}})
+    with pytest.raises(NotCompilable, match="relief"):
+        pack(case.model())
+    result = sd.solve(case)
+    assert result.solution.report.method == "shooting" and result.solution.report.converged
+
+
+def test_auto_uses_the_fast_path_and_grids_match_the_reference():
+    result = sd.solve({"activity": TABLE1})
+    assert result.solution.report.method == "compiled"
+    grid = result.grid(181)
+    ref = Shooting().solve(result.case.model())
+    dp = ref.state(grid["azimuth"])[0]
+    assert np.max(np.abs(grid["pressure_difference"] - dp)) < 1e-8 * np.max(np.abs(dp))
+    balance = grid["flow_piston"] - grid["flow_compressibility"] - grid["flow_valve"]
+    assert np.sqrt(np.mean(balance**2)) < 1e-6 * np.sqrt(np.mean(grid["flow_piston"] ** 2))
+    # the lazily integrated trajectory serves outputs at any azimuth
+    assert result.solution.outputs(np.array([1.0]))["force"][0] == pytest.approx(
+        ref.outputs(np.array([1.0]))["force"][0], rel=1e-8)
+
+
+def test_more_harmonics_than_integrated_are_computed_on_request():
+    solution = CompiledShooting().solve(sd.load_case({"activity": TABLE1}).model())
+    many = solution.summary(20)
+    ref = Shooting().solve(sd.load_case({"activity": TABLE1}).model()).summary(20)
+    assert np.max(np.abs(many.harmonics.cos - ref.harmonics.cos)) < 1e-8 * ref.peak_force
+
+
+def test_batch_results_do_not_depend_on_order_or_workers():
+    maps = [{"activity": {"kind": "harmonic", "order": 3, "amplitude": a, "phase_deg": p}}
+            for a in (0.1, 0.25) for p in (0.0, 90.0, 200.0)]
+    one = sd.solve_many(maps, workers=1, summaries_only=True)
+    two = sd.solve_many(maps[::-1], workers=2, summaries_only=True)
+    assert np.array_equal(one.harmonics_cos, two.harmonics_cos[::-1])
+    assert np.array_equal(one.peak_force, two.peak_force[::-1])
+    assert one.converged.all() and one.nbytes / len(one) < 1000
+
+
+def test_a_failed_case_is_a_row_not_an_exception_in_a_batch():
+    maps = [{}, {"fluid": {"compressibility": 50 * 1.39e-9}, "solver": {"method": "compiled", "max_iterations": 1}}]
+    batch = sd.solve_many(maps, summaries_only=True)
+    assert list(batch.converged) == [True, False]
+    assert "not converged" in batch.messages[1] and np.isnan(batch.peak_force[1])
+    with pytest.raises(sd.ConvergenceError, match="max_iterations"):
+        sd.solve_many(maps)
