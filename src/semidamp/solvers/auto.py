@@ -24,7 +24,7 @@ class AutoSolver(AbstractPeriodicSolver):
         common = {"rtol": self.rtol, "tolerance": self.tolerance, "raise_on_failure": False,
                   "max_iterations": self.max_iterations}
         try:
-            pack(model)
+            packed = pack(model)
         except NotCompilable:
             return Shooting(integrator=self.integrator, **common)._solve(model)
-        return CompiledShooting(**common)._solve(model)
+        return CompiledShooting(**common).solve_packed(model, packed)

@@ -253,10 +253,12 @@ class CompiledShooting(AbstractPeriodicSolver):
                             outcome.nfev, outcome.iterations, message, 0, "DOP853 (compiled)")
 
     def _solve(self, model) -> PeriodicSolution:
-        packed = pack(model)
+        return self.solve_packed(model, pack(model))
+
+    def solve_packed(self, model, packed: PackedModel) -> PeriodicSolution:
+        """Solve a model already packed by :func:`pack`."""
         outcome = self.run(packed)
-        report = self.report(outcome)
-        return CompiledSolution(model, report, packed, outcome, self.rtol)
+        return CompiledSolution(model, self.report(outcome), packed, outcome, self.rtol)
 
     def sample(self, packed: PackedModel, x0: float, psi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """dp and d dp/dpsi of the orbit through dp(0) = x0 at sorted azimuths psi in [0, 2 pi]."""

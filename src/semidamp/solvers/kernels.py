@@ -382,7 +382,10 @@ def stage_integrands(dp, dfdx, y, rate, q_valve, c1, s1, geo, n_harm, out):
     # closed int dp Q_beta dt = closed int dp K d dp = -closed int (dp^2/2) dK, K = beta V1 V2/(V1+V2):
     # an independent quadrature, so W_PC - dissipated - stored measures the solution's error.
     out[base + 2] = -0.5 * dp * dp * beta * area * (v1 - v2) / (v1 + v2) * rate
-    out[base + 3] = dfdx
+    # d phi/dx0 = exp(closed int J dpsi). J ~ |dp|^-1/2 is integrable but infinite at a
+    # crossing; the sample exactly on it (a step's first stage after a restart) is left
+    # out, the other stages see the singularity's integrable part.
+    out[base + 3] = dfdx if dp != 0.0 else 0.0
 
 
 @nb.njit(**JIT)
@@ -706,6 +709,9 @@ def solve_periodic(x0, rtol, atol, tolerance, scale, geo, exc_kind, exc, act, el
     iterations = 0
     monodromy = 0.0
     x_at_zero = x
+    x_last = x
+    end_last = x
+    polish = True
     while status == OK and iterations < max_iterations:
         iterations += 1
         x_end, _, h, evals, status, x_2pi = integrate(x, psi_w, h, rtol, atol, floor, geo, exc_kind, exc, act,
@@ -718,9 +724,21 @@ def solve_periodic(x0, rtol, atol, tolerance, scale, geo, exc_kind, exc, act, el
         monodromy = math.exp(quad[2 * n_harm + 5])
         gap = x_end - x
         residual = abs(gap) / scale
-        if residual <= tolerance:
-            break
+        if iterations > 1 and x != x_last:
+            # the secant slope of the map itself: the sampled ln M steers only the first step
+            slope = (x_end - end_last) / (x - x_last)
+            if 0.0 <= slope < 1.0:
+                monodromy = slope
+        x_last, end_last = x, x_end
         step = gap / (1.0 - monodromy) if monodromy < 1.0 else gap
+        if residual <= tolerance:
+            if polish and monodromy > 1e-6 and iterations < max_iterations:
+                # A weakly contracting map keeps a defect of about the residual on the
+                # whole window; one more window from the Newton update removes it.
+                polish = False
+                x = x + step
+                continue
+            break
         if abs(step) > scale:  # far from the orbit Newton may overshoot
             step = scale if step > 0 else -scale
         x = x + step
