@@ -1,0 +1,305 @@
+"""The source paper's case studies (Figs. 4-13) as data, and the checks of its statements.
+
+Each figure is described by the cases it needs (case-file mappings) and a function that
+turns their solutions into the numbers behind the figure and the paper's statements,
+each checked as holds / does not hold. :func:`compute` solves every case once (the
+compiled fast path, all cores) and returns a :class:`PaperStudy`; plotting and the HTML
+report live in :mod:`semidamp.plotting` and :mod:`semidamp.report`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from semidamp.analysis import loop_area
+from semidamp.api import Result, solve_many
+from semidamp.cases import load_case
+
+BETA0 = 1.39e-9
+TABLE1 = {"kind": "piecewise", "azimuth_deg": [0, 45, 75, 105, 135, 360],
+          "perturbation": [0, 0, -0.75, -0.75, 0, 0]}
+#: Fig. 4: the paper gives no orifice diameter; 3.5 mm has about the reference slot area.
+FIG4_DIAMETER = 0.0035
+#: Fig. 5: the paper does not say which beta; this project uses 10 beta0.
+FIG5_BETA = 10 * BETA0
+FIG5_DIAMETERS = (0.0040, 0.0035, 0.0030)
+ORDERS = (1, 2, 3)
+PHASES_DEG = (0.0, 90.0, 180.0, 270.0)
+DELTA_PHASE_DEG = 20.0
+AMPLITUDE = 0.25
+SWEEP_PHASES_DEG = tuple(np.arange(30) * 12.0)
+
+#: Numeric meaning of the paper's words, stated in the report.
+MARKEDLY = 0.02  # a harmonic grows "markedly" by at least 2 % of the peak force
+PHASE_CHANGE_DEG = 10.0  # a phase "changes" by at least 10 degrees
+BARELY = 0.05  # a loop "barely varies" when its diameter is below 5 % of its mean amplitude
+
+
+def orifice(diameter: float, beta: float) -> dict:
+    return {"valve": {"kind": "orifice", "diameter": diameter}, "fluid": {"compressibility": beta}}
+
+
+def harmonic(order: int, phase_deg: float, amplitude: float = AMPLITUDE) -> dict:
+    return {"activity": {"kind": "harmonic", "order": order, "amplitude": amplitude, "phase_deg": phase_deg}}
+
+
+def all_cases() -> dict[str, dict]:
+    """Every case the figures need, by a readable key."""
+    cases = {f"fig4-beta{k}": orifice(FIG4_DIAMETER, k * BETA0) for k in (1, 10, 50)}
+    cases.update({f"fig5-d{d * 1e3:.1f}mm": orifice(d, FIG5_BETA) for d in FIG5_DIAMETERS})
+    cases["nominal"] = {}
+    cases["perturbed"] = {"activity": TABLE1}
+    for k in ORDERS:
+        for phi in PHASES_DEG:
+            for shift in (0.0, DELTA_PHASE_DEG, -DELTA_PHASE_DEG):
+                cases[f"eq30-{k}R-{(phi + shift) % 360:.0f}"] = harmonic(k, (phi + shift) % 360)
+    for phi in SWEEP_PHASES_DEG:
+        cases.setdefault(f"eq30-3R-{phi:.0f}", harmonic(3, phi))
+    return cases
+
+
+@dataclass
+class Statement:
+    """One of the paper's statements, checked against the computed numbers."""
+
+    text: str
+    holds: bool
+    evidence: str
+
+
+@dataclass
+class FigureData:
+    """What a figure shows: its solutions, settings, choices, table rows and statements."""
+
+    number: int
+    title: str
+    description: str
+    settings: str
+    choices: str = ""
+    results: dict[str, Result] = field(default_factory=dict)
+    statements: list[Statement] = field(default_factory=list)
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class PaperStudy:
+    figures: list[FigureData]
+    results: dict[str, Result]
+
+    @property
+    def statements(self) -> list[Statement]:
+        return [s for f in self.figures for s in f.statements]
+
+
+def hysteresis(result: Result) -> float:
+    """Area of the force-velocity loop scaled by peak force x peak velocity (dimensionless)."""
+    g = result.grid(721)
+    area = abs(loop_area(g["velocity"][:-1], g["force"][:-1]))
+    return area / (np.max(np.abs(g["force"])) * np.max(np.abs(g["velocity"])))
+
+
+def _decreasing(values) -> bool:
+    return all(a > b for a, b in zip(values[:-1], values[1:], strict=True))
+
+
+def _increasing(values) -> bool:
+    return all(a < b for a, b in zip(values[:-1], values[1:], strict=True))
+
+
+def _fmt(values, unit="", digits=4) -> str:
+    return ", ".join(f"{v:.{digits}g}{unit}" for v in values)
+
+
+def figure4(r: dict[str, Result]) -> FigureData:
+    keys = ["fig4-beta1", "fig4-beta10", "fig4-beta50"]
+    peaks = [r[k].peak_force for k in keys]
+    hyst = [hysteresis(r[k]) for k in keys]
+    return FigureData(
+        4, "Compressibility effect in the force-velocity plane",
+        "Force-velocity loops of a fixed circular orifice for three compressibilities; all three scaled "
+        "by the maximum force and velocity of case a.",
+        f"orifice d_o = {FIG4_DIAMETER * 1e3:.1f} mm, beta in {{beta0, 10 beta0, 50 beta0}} "
+        f"(beta0 = {BETA0:g} 1/Pa), other parameters Table 2, y_P = 0.01 sin(psi) m at 3 Hz",
+        f"The paper gives no orifice diameter: d_o = {FIG4_DIAMETER * 1e3:.1f} mm, whose area "
+        f"({np.pi * FIG4_DIAMETER**2 / 4 * 1e6:.2f} mm^2) is close to the reference slot's 9.50 mm^2.",
+        {k: r[k] for k in keys},
+        [Statement("more compressibility gives a lower peak force", _decreasing(peaks),
+                   f"peak force a, b, c = {_fmt(peaks, ' N')}"),
+         Statement("more compressibility gives a larger force-velocity loop (more hysteresis)", _increasing(hyst),
+                   f"loop area / (F_max v_max) a, b, c = {_fmt(hyst)}")],
+    )
+
+
+def figure5(r: dict[str, Result]) -> FigureData:
+    keys = [f"fig5-d{d * 1e3:.1f}mm" for d in FIG5_DIAMETERS]
+    peaks = [r[k].peak_force for k in keys]
+    hyst = [hysteresis(r[k]) for k in keys]
+    return FigureData(
+        5, "Orifice size effect in the force-velocity plane",
+        "Force-velocity loops for three orifice diameters at one compressibility, scaled by the maximum "
+        "force and velocity of case c (the smallest orifice).",
+        "orifice d_o in {4.0, 3.5, 3.0} mm for a, b, c; beta = 10 beta0; other parameters Table 2",
+        "The paper does not state the compressibility of Fig. 5: this project uses 10 beta0, the middle "
+        "value of Fig. 4, where the hysteresis is visible but not dominant.",
+        {k: r[k] for k in keys},
+        [Statement("a smaller orifice gives higher forces", _increasing(peaks),
+                   f"peak force for d_o = 4.0, 3.5, 3.0 mm: {_fmt(peaks, ' N')}"),
+         Statement("a smaller orifice gives more hysteresis", _increasing(hyst),
+                   f"loop area / (F_max v_max) for d_o = 4.0, 3.5, 3.0 mm: {_fmt(hyst)}")],
+    )
+
+
+def figure6(r: dict[str, Result]) -> FigureData:
+    return FigureData(
+        6, "The valve activity of Table 1",
+        "The opening x_V(psi) of the piecewise zero-slope cubic activity (Eqs. 22-25, 29) through the "
+        "control points of Table 1 (A-D at 45, 75, 105, 135 deg).",
+        "x_V,0 = 1.9 mm, perturbation 0, 0, -75 %, -75 %, 0, 0 at 0, 45, 75, 105, 135, 360 deg",
+        results={"perturbed": r["perturbed"]},
+    )
+
+
+def figure7(r: dict[str, Result]) -> FigureData:
+    nominal, perturbed = r["nominal"], r["perturbed"]
+    return FigureData(
+        7, "Force, velocity and valve opening over the azimuth",
+        "F_D(psi) in newtons with the piston velocity and the valve opening scaled onto the force axis; "
+        "nominal passive regime dashed, Table 1 perturbation solid.",
+        "Table 2 slot valve; activity of Table 1",
+        results={"nominal": nominal, "perturbed": perturbed},
+    )
+
+
+def figure8(r: dict[str, Result]) -> FigureData:
+    w0, w1 = r["nominal"].work_per_cycle, r["perturbed"].work_per_cycle
+    return FigureData(
+        8, "Force-displacement and force-velocity loops, nominal vs perturbed",
+        "The loops of Fig. 7; the force-displacement loop's area is the work per cycle W_PC.",
+        "Table 2 slot valve; activity of Table 1",
+        results={"nominal": r["nominal"], "perturbed": r["perturbed"]},
+        statements=[Statement("the Table 1 perturbation increases W_PC", w1 > w0,
+                              f"W_PC nominal {w0:.5g} J, perturbed {w1:.5g} J ({(w1 / w0 - 1) * 100:+.1f} %)")],
+    )
+
+
+def figure9(r: dict[str, Result]) -> FigureData:
+    return FigureData(
+        9, "Flow balance and pressure difference",
+        "Q_beta, Q_V and Q_P over the azimuth (top) and dp (bottom); nominal dashed, perturbed solid. "
+        "Q_P = Q_beta + Q_V holds at every azimuth.",
+        "Table 2 slot valve; activity of Table 1",
+        results={"nominal": r["nominal"], "perturbed": r["perturbed"]},
+    )
+
+
+def figure10(r: dict[str, Result]) -> FigureData:
+    h0, h1 = r["nominal"].harmonics, r["perturbed"].harmonics
+    peak = r["perturbed"].peak_force
+    grow2 = (h1.amplitude[2] - h0.amplitude[2]) / peak
+    shrink3 = h1.amplitude[3] < h0.amplitude[3]
+    turn3 = abs((h1.phase_deg[3] - h0.phase_deg[3] + 180) % 360 - 180)
+    return FigureData(
+        10, "Argand diagram of the force harmonics, nominal vs perturbed",
+        "Cosine (x) and sine (y) components of the force harmonics 1R-8R in newtons.",
+        "Table 2 slot valve; activity of Table 1",
+        results={"nominal": r["nominal"], "perturbed": r["perturbed"]},
+        statements=[
+            Statement("the perturbation markedly increases 2R", grow2 >= MARKEDLY,
+                      f"2R amplitude {h0.amplitude[2]:.4g} N -> {h1.amplitude[2]:.4g} N, a rise of "
+                      f"{grow2 * 100:.2f} % of the peak force (markedly: >= {MARKEDLY * 100:.0f} %)"),
+            Statement("the perturbation reduces 3R and changes its phase",
+                      bool(shrink3 and turn3 >= PHASE_CHANGE_DEG),
+                      f"3R amplitude {h0.amplitude[3]:.4g} N -> {h1.amplitude[3]:.4g} N, phase "
+                      f"{h0.phase_deg[3]:.1f} -> {h1.phase_deg[3]:.1f} deg (a change: >= {PHASE_CHANGE_DEG:.0f} deg)"),
+        ],
+    )
+
+
+def _grid_keys(k, phi):
+    return [f"eq30-{k}R-{(phi + s) % 360:.0f}" for s in (0.0, DELTA_PHASE_DEG, -DELTA_PHASE_DEG)]
+
+
+def figures11_12(r: dict[str, Result]) -> list[FigureData]:
+    ref = r["nominal"]
+    cells = {(k, phi): _grid_keys(k, phi) for k in ORDERS for phi in PHASES_DEG}
+    main = {key: r[keys[0]] for key, keys in cells.items()}
+    dw = {key: res.work_per_cycle / ref.work_per_cycle - 1 for key, res in main.items()}
+    dpeak = {key: res.peak_force / ref.peak_force - 1 for key, res in main.items()}
+    raise_w = [f"{k}R/{phi:.0f} deg" for (k, phi), v in dw.items() if v > 0]
+    lower_w = [f"{k}R/{phi:.0f} deg" for (k, phi), v in dw.items() if v < 0]
+    raise_peak = [f"{k}R/{phi:.0f} deg ({v * 100:+.0f} %)" for (k, phi), v in dpeak.items() if v > 0]
+    results = {key: r[key] for keys in cells.values() for key in keys} | {"nominal": ref}
+    settings = (f"Eq. 30 with X_V = {AMPLITUDE}, orders k in {{1, 2, 3}} (columns), phi_X in {{0, 90, 180, 270}} deg "
+                f"(rows), each with phi_X +/- {DELTA_PHASE_DEG:.0f} deg; reference: the passive Table 2 damper")
+    choices = ("Eq. 30 is used exactly as the paper writes it, x_V = x_V,mean [1 + X_V cos(k psi + phi_X / k)]; "
+               "all panels are scaled by the passive case's maximum force and velocity (or displacement).")
+    statements = [
+        Statement("some (order, phase) pairs raise W_PC and some lower it", bool(raise_w and lower_w),
+                  f"W_PC above the passive {ref.work_per_cycle:.4g} J for {', '.join(raise_w) or 'none'}; "
+                  f"below for {', '.join(lower_w) or 'none'}"),
+        Statement("some (order, phase) pairs raise the peak force", bool(raise_peak),
+                  f"peak above the passive {ref.peak_force:.5g} N for {', '.join(raise_peak) or 'none'}"),
+    ]
+    fig11 = FigureData(11, "Force-velocity grid of harmonic activity",
+                       "Force-velocity loops: columns kR, rows phi_X; thick solid the main phase, dotted "
+                       "phi_X + 20 deg, dashed phi_X - 20 deg, thin the passive reference.",
+                       settings, choices, results, statements, {"cells": cells})
+    fig12 = FigureData(12, "Force-displacement grid of harmonic activity",
+                       "Force-displacement loops of the same cases; the enclosed area is W_PC.",
+                       settings, choices, results, [], {"cells": cells})
+    return [fig11, fig12]
+
+
+def figure13(r: dict[str, Result]) -> FigureData:
+    keys = [f"eq30-3R-{phi:.0f}" for phi in SWEEP_PHASES_DEG]
+    cos = np.array([r[k].harmonics.cos[:9] for k in keys])
+    sin = np.array([r[k].harmonics.sin[:9] for k in keys])
+    points = cos + 1j * sin
+    diameter = np.array([np.max(np.abs(points[:, n, None] - points[None, :, n])) for n in range(9)])
+    mean_amplitude = np.mean(np.abs(points), axis=0)
+    largest = sorted(range(2, 9), key=lambda n: -diameter[n])[:2]
+    one_r = diameter[1] / mean_amplitude[1]
+    sizes = ", ".join(f"{n}R {diameter[n]:.4g} N" for n in range(1, 9))
+    return FigureData(
+        13, "Argand loops of the force harmonics over the 3R phase",
+        "Each closed loop is one harmonic (2R-8R) of F_D as phi_X runs over 30 equidistant values; "
+        "physical force units. 1R lies off the axes, as in the paper, and is given in the table.",
+        f"Eq. 30, k = 3, X_V = {AMPLITUDE}, phi_X = 0, 12, ..., 348 deg; Table 2 slot valve",
+        "Eq. 30 is used as written, cos(k psi + phi_X / k): as phi_X runs over [0, 2 pi) the phase of the 3R "
+        "activity itself runs over only [0, 2 pi / 3), so each harmonic traces an open arc (drawn without a "
+        "closing segment), not the closed loops of the paper's figure. The paper's text, 'phi_X / k is the "
+        "actual relative phase angle', fits cos(k psi + phi_X), whose sweep would close the loops; this "
+        "project keeps the equation as printed and reports the difference here.",
+        results={k: r[k] for k in keys},
+        statements=[
+            Statement("over the 3R phase sweep the 2R and 4R loops are the largest", sorted(largest) == [2, 4],
+                      f"loop (arc) diameters (largest distance between two points): {sizes}; "
+                      f"the two largest of 2R-8R: {', '.join(f'{n}R' for n in largest)}"),
+            Statement("1R barely varies", one_r <= BARELY,
+                      f"1R loop diameter {diameter[1]:.4g} N = {one_r * 100:.2f} % of its mean amplitude "
+                      f"{mean_amplitude[1]:.5g} N (barely: <= {BARELY * 100:.0f} %)"),
+        ],
+        extra={"diameter": diameter, "points": points},
+    )
+
+
+BUILDERS: list[Callable[[dict[str, Result]], FigureData | list[FigureData]]] = [
+    figure4, figure5, figure6, figure7, figure8, figure9, figure10, figures11_12, figure13,
+]
+
+
+def compute(progress: bool = False, workers: int | None = None) -> PaperStudy:
+    """Solve every case of Figs. 4-13 once and build the figures' data."""
+    cases = all_cases()
+    loaded = [load_case(mapping, name=key) for key, mapping in cases.items()]
+    solved = solve_many(loaded, workers=workers, progress=progress)
+    results = dict(zip(cases, solved, strict=True))
+    figures: list[FigureData] = []
+    for build in BUILDERS:
+        out = build(results)
+        figures.extend(out if isinstance(out, list) else [out])
+    return PaperStudy(figures, results)

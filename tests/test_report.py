@@ -1,0 +1,62 @@
+import csv
+
+import pytest
+from matplotlib.figure import Figure
+
+import semidamp as sd
+from semidamp import paper, plotting
+from semidamp.cli import main
+from semidamp.report import reproduce
+
+
+@pytest.fixture(scope="module")
+def out(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("paper")
+    reproduce(folder, progress=False)
+    return folder
+
+
+def test_reproduce_writes_every_figure_its_data_and_the_report(out):
+    for n in range(4, 14):
+        for suffix in (".png", ".svg", ".csv", "_summary.csv"):
+            assert (out / f"fig{n:02d}{suffix}").stat().st_size > 0
+    assert not [p for p in out.iterdir() if p.name.startswith(".semidamp-")]  # no staging left behind
+    page = (out / "report.html").read_text()
+    assert page.count("data:image/png;base64,") == 10
+    assert "does not hold" not in page and page.count("holds") >= 11
+    assert "This project's choice" in page and "markedly" in page
+
+
+def test_figure_csv_holds_the_numbers_behind_it(out):
+    with (out / "fig08_summary.csv").open() as handle:
+        rows = {row["case"]: row for row in csv.DictReader(handle)}
+    assert float(rows["perturbed"]["work_per_cycle_J"]) > float(rows["nominal"]["work_per_cycle_J"])
+    with (out / "fig07.csv").open() as handle:
+        first = next(csv.DictReader(handle))
+    assert set(first) >= {"case", "azimuth_deg", "force_N", "velocity_m_per_s", "valve_parameter"}
+
+
+def test_every_paper_figure_renders_with_labelled_axes():
+    study = paper.compute()
+    for data in study.figures:
+        fig = plotting.paper_figure(data)
+        assert isinstance(fig, Figure)
+        labels = [ax.get_xlabel() + ax.get_ylabel() for ax in fig.axes]
+        assert any("[" in label for label in labels), data.number  # quantities with units
+
+
+def test_plotting_api_takes_user_results():
+    results = [sd.solve(), sd.solve({"activity": {"kind": "harmonic", "order": 2, "amplitude": 0.2}})]
+    for fig in (plotting.loops(results, "velocity", ["a", "b"]), plotting.loops(results, "displacement"),
+                plotting.azimuth_history(results, ["a", "b"]), plotting.flow_balance(results, ["a", "b"]),
+                plotting.argand(results, labels=["a", "b"]), plotting.argand_loops(results, closed=True),
+                plotting.plot_result(results[1]), results[0].plot()):
+        assert isinstance(fig, Figure) and fig.axes
+
+
+def test_reproduce_command(tmp_path, capsys):
+    assert main(["reproduce", "--out", str(tmp_path / "p"), "--quiet"]) == 0
+    assert "report.html" in capsys.readouterr().out
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    assert main(["reproduce", "--out", str(blocker), "--quiet"]) == 2
