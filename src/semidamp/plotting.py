@@ -105,8 +105,10 @@ def argand(results: Sequence, orders: Sequence[int] = tuple(range(1, 9)), labels
     """Argand diagram of force harmonics: x the cosine, y the sine component, in N; labels "kR"."""
     fig, ax = _axes(ax, (6.5, 6.5))
     # annotations do not take part in autoscaling: set the limits from the components
-    extent = max(max(abs(r.harmonics.cos[k]), abs(r.harmonics.sin[k])) for r in results for k in orders)
-    ax.set(xlim=(-1.15 * extent, 1.15 * extent), ylim=(-1.15 * extent, 1.15 * extent))
+    c = np.array([0.0] + [r.harmonics.cos[k] for r in results for k in orders])
+    s = np.array([0.0] + [r.harmonics.sin[k] for r in results for k in orders])
+    margin = 0.08 * max(np.ptp(c), np.ptp(s), 1e-300)
+    ax.set(xlim=(c.min() - margin, c.max() + margin), ylim=(s.min() - margin, s.max() + margin))
     for i, result in enumerate(results):
         h = result.harmonics
         colour = "k" if i == 0 else "0.55"
@@ -218,8 +220,11 @@ def paper_figure(data) -> Figure:
         axes = fig.subplots(1, 3, sharex=True, sharey=True)
         for ax, key, letter in zip(axes, keys, "abc", strict=True):
             loops([r[key]], "velocity", scale=scale, ax=ax)
-            ax.set_title(f"{n}{letter}: {key.split('-', 1)[1].replace('beta', 'beta = ').replace('d', 'd_o = ', 1)}",
-                         fontsize=10)
+            case = r[key].case
+            beta = case.fluid.compressibility / 1.39e-9
+            title = (rf"$\beta$ = {beta:g} $\beta_0$" if n == 4
+                     else rf"$d_o$ = {case.valve.restrictor.diameter * 1e3:.1f} mm")
+            ax.set_title(f"{n}{letter}: {title}", fontsize=10)
         return fig
     if n == 6:
         return activity_signal(r["perturbed"])
@@ -235,7 +240,9 @@ def paper_figure(data) -> Figure:
     if n == 9:
         return flow_balance([r["nominal"], r["perturbed"]], ["nominal (0)", "perturbed (ptb)"])
     if n == 10:
-        return argand([r["nominal"], r["perturbed"]], labels=["nominal", "perturbed"])
+        fig = Figure(figsize=(10, 4.8), layout="constrained")
+        argand([r["nominal"], r["perturbed"]], labels=["nominal", "perturbed"], ax=fig.add_subplot())
+        return fig
     if n in (11, 12):
         cells = {key: [r[k] for k in keys] for key, keys in data.extra["cells"].items()}
         return loop_grid(cells, r["nominal"], "velocity" if n == 11 else "displacement")
