@@ -188,7 +188,7 @@ def solve_many(
     workers = os.cpu_count() or 1 if workers is None else int(workers)
     if workers < 1:
         raise InputError(f"workers = {workers} must be >= 1.")
-    bar = _progress(len(cases), progress)
+    bar = progress_bar(len(cases), progress)
 
     def run(case):
         out = _solve_one(case, solver, summaries_only)
@@ -243,10 +243,10 @@ class _NoBar:
         pass
 
 
-def _progress(total: int, enabled: bool):
-    """A tqdm bar on a terminal when asked for; a silent stand-in otherwise."""
+def progress_bar(total: int, enabled: bool, unit: str = "case"):
+    """A tqdm bar (rate and time left) on a terminal when asked for; a silent stand-in otherwise."""
     if not enabled or not sys.stderr.isatty():
         return _NoBar()
     from tqdm import tqdm
 
-    return tqdm(total=total, unit="case", dynamic_ncols=True)
+    return tqdm(total=total, unit=unit, dynamic_ncols=True)

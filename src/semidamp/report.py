@@ -8,7 +8,6 @@ import html
 import io
 import os
 import shutil
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -16,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from semidamp import paper
-from semidamp.api import GRID_COLUMNS
+from semidamp.api import GRID_COLUMNS, progress_bar
 
 SUMMARY_COLUMNS = ["case", "peak_force_N", "max_force_N", "min_force_N", "work_per_cycle_J"] + [
     f"{k}R_{part}" for k in range(1, 9) for part in ("cos_N", "sin_N", "amplitude_N", "phase_deg")
@@ -130,7 +129,7 @@ def reproduce(out: str | Path = "semidamp-paper", progress: bool = True, vector:
     staging = Path(tempfile.mkdtemp(prefix=".semidamp-", dir=out))
     images: dict[int, bytes] = {}
     try:
-        bar = _bar(len(study.figures), progress)
+        bar = progress_bar(len(study.figures), progress, unit="figure")
         for data in study.figures:
             stem = f"fig{data.number:02d}"
             fig = paper_figure(data)
@@ -148,19 +147,3 @@ def reproduce(out: str | Path = "semidamp-paper", progress: bool = True, vector:
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     return out
-
-
-class _Silent:
-    def update(self, n=1):
-        pass
-
-    def close(self):
-        pass
-
-
-def _bar(total: int, enabled: bool):
-    if not enabled or not sys.stderr.isatty():
-        return _Silent()
-    from tqdm import tqdm
-
-    return tqdm(total=total, unit="figure", dynamic_ncols=True)
