@@ -100,7 +100,7 @@ def atomic_write_rows(path: str | Path, header: list[str], rows: Iterable[Iterab
             writer = csv.writer(handle)
             writer.writerow(header)
             for row in rows:
-                writer.writerow([f"{float(v):.12g}" for v in row])
+                writer.writerow([v if isinstance(v, str) else f"{float(v):.12g}" for v in row])
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

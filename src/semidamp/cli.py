@@ -38,6 +38,12 @@ def build_parser() -> argparse.ArgumentParser:
     reproduce.add_argument("--out", metavar="DIR", default="semidamp-paper",
                            help="output folder (default: ./semidamp-paper)")
     reproduce.add_argument("--quiet", action="store_true", help="no progress bars")
+    sweep = commands.add_parser("sweep", help="a parameter sweep to NetCDF (xarray), resumable")
+    sweep.add_argument("study", help="study file (TOML): case tables or base = 'case.toml', and [sweep]")
+    sweep.add_argument("--out", metavar="FILE", required=True, help="NetCDF output (.nc)")
+    sweep.add_argument("--csv", metavar="FILE", help="also write a long table as CSV")
+    sweep.add_argument("--workers", type=int, default=None, help="threads (default: every core)")
+    sweep.add_argument("--quiet", action="store_true", help="no progress bar")
     return parser
 
 
@@ -113,16 +119,51 @@ def run_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+EXIT_POINTS_FAILED = 3
+
+
+def run_sweep(args: argparse.Namespace) -> int:
+    from semidamp.api import atomic_write_rows
+    from semidamp.studies import load_study, sweep, to_long_table
+
+    out = _check_output_path("--out", args.out, (".nc",))
+    csv_path = _check_output_path("--csv", args.csv, (".csv",)) if args.csv else None
+    if args.workers is not None and args.workers < 1:
+        raise InputError(f"--workers {args.workers}: must be >= 1.")
+    study = load_study(args.study)
+    dataset = sweep(study, out, workers=args.workers, progress=not args.quiet)
+    if csv_path:
+        header, *rows = to_long_table(dataset)
+        atomic_write_rows(csv_path, header, rows)
+    failed = int(dataset.attrs["failed_points"])
+    resumed = int(dataset.attrs["resumed_points"])
+    if resumed:
+        print(f"resumed {resumed} of {study.size} points from checkpoints")
+    print(f"{study.size} points, {study.size - failed} converged, {failed} failed; wrote {out}")
+    if failed:
+        messages = dataset["message"].values.ravel()
+        shown = [m for m in messages if m != "ok"][:3]
+        for message in shown:
+            print(f"  {message}", file=sys.stderr)
+        if failed > len(shown):
+            print(f"  ... and {failed - len(shown)} more (see the 'message' variable)", file=sys.stderr)
+        return EXIT_POINTS_FAILED
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        return {"solve": run_solve, "reproduce": run_reproduce}[args.command](args)
+        return {"solve": run_solve, "reproduce": run_reproduce, "sweep": run_sweep}[args.command](args)
     except InputError as exc:
         print(f"semidamp: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except ConvergenceError as exc:
         print(f"semidamp: not converged: {exc}", file=sys.stderr)
         return EXIT_NOT_CONVERGED
+    except OSError as exc:
+        print(f"semidamp: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print("semidamp: interrupted", file=sys.stderr)
         return 130

@@ -1,0 +1,279 @@
+"""Parameter sweeps to labelled data: an xarray Dataset, written to NetCDF, that survives a kill.
+
+A study holds a base case (the case-file tables, or ``base = "case.toml"``) and a
+``[sweep]`` table mapping dotted case keys to a list of values or ``{start, stop, num}``.
+The grid is the product of the axes (``mode = "zip"`` pairs them instead). Points are
+solved in chunks of fixed index ranges; each finished chunk is checkpointed next to the
+output, so a run killed at any moment and started again recomputes nothing that was
+finished and writes the same file. A point that fails is recorded with its reason.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from semidamp.api import progress_bar
+from semidamp.cases import SCHEMA, load_case
+from semidamp.errors import ConvergenceError, InputError, suggest
+
+MODES = ("product", "zip")
+SCALARS = ("peak_force", "max_force", "min_force", "work_per_cycle", "residual")
+UNITS = {"peak_force": "N", "max_force": "N", "min_force": "N", "work_per_cycle": "J", "force_cos": "N",
+         "force_sin": "N", "force_amplitude": "N", "force_phase_deg": "deg", "residual": "1"}
+
+
+@dataclass(frozen=True)
+class Axis:
+    """One swept case key and its values."""
+
+    key: str
+    values: tuple
+
+
+@dataclass(frozen=True)
+class Study:
+    """A base case (mapping) and the axes swept over it."""
+
+    base: dict
+    axes: tuple[Axis, ...]
+    mode: str = "product"
+    chunk: int = 64
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        if self.mode == "zip":
+            return (len(self.axes[0].values),)
+        return tuple(len(a.values) for a in self.axes)
+
+    @property
+    def size(self) -> int:
+        return math.prod(self.shape)
+
+    def point(self, index: int) -> dict[str, Any]:
+        """The dotted-key changes of point ``index`` (row-major over the grid)."""
+        if self.mode == "zip":
+            return {a.key: a.values[index] for a in self.axes}
+        position = np.unravel_index(index, self.shape)
+        return {a.key: a.values[i] for a, i in zip(self.axes, position, strict=True)}
+
+    def mapping(self, index: int) -> dict:
+        mapping = json.loads(json.dumps(self.base))
+        for dotted, value in self.point(index).items():
+            table, _, key = dotted.partition(".")
+            mapping.setdefault(table, {})[key] = value
+        return mapping
+
+    def fingerprint(self) -> str:
+        text = json.dumps({"base": self.base, "axes": [(a.key, list(a.values)) for a in self.axes],
+                           "mode": self.mode, "chunk": self.chunk}, sort_keys=True, default=float)
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def _axis(key: str, spec: Any) -> Axis:
+    table, _, name = key.partition(".")
+    if table not in SCHEMA or name not in SCHEMA[table]:
+        valid = [f"{t}.{k}" for t, keys in SCHEMA.items() for k in keys]
+        raise InputError(f"sweep key '{key}' is not a case key{suggest(key, valid)}; use a dotted key "
+                         "such as 'activity.phase_deg'.")
+    if isinstance(spec, Mapping):
+        unknown = set(spec) - {"start", "stop", "num"}
+        if unknown or not {"start", "stop", "num"} <= set(spec):
+            raise InputError(f"sweep.'{key}' must be a list of values or {{start, stop, num}}, got {dict(spec)}.")
+        num = spec["num"]
+        if isinstance(num, bool) or not isinstance(num, int) or num < 1:
+            raise InputError(f"sweep.'{key}'.num = {num!r} must be an integer >= 1.")
+        values = tuple(float(v) for v in np.linspace(float(spec["start"]), float(spec["stop"]), num))
+    elif isinstance(spec, list) and spec:
+        values = tuple(spec)
+    else:
+        raise InputError(f"sweep.'{key}' must be a non-empty list of values or {{start, stop, num}}.")
+    return Axis(key, values)
+
+
+def load_study(source: str | Path | Mapping[str, Any]) -> Study:
+    """A study from a TOML path or a mapping: case tables (or ``base``) plus ``[sweep]``."""
+    base_dir = None
+    if isinstance(source, str | Path):
+        path = Path(source)
+        try:
+            mapping = tomllib.loads(path.read_text())
+        except OSError as exc:
+            raise InputError(f"cannot read study file '{path}': {exc.strerror}.") from None
+        except tomllib.TOMLDecodeError as exc:
+            raise InputError(f"study file '{path}' is not valid TOML: {exc}.") from None
+        base_dir = path.parent
+    else:
+        mapping = dict(source)
+    mapping = dict(mapping)
+    table = dict(mapping.pop("sweep", {}) or {})
+    if not table:
+        raise InputError("a study needs a [sweep] table of dotted case keys.")
+    mode = table.pop("mode", "product")
+    chunk = table.pop("chunk", 64)
+    if mode not in MODES:
+        raise InputError(f"sweep.mode = '{mode}' is unknown; allowed: {', '.join(MODES)}.")
+    if isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1:
+        raise InputError(f"sweep.chunk = {chunk!r} must be an integer >= 1.")
+    base_file = mapping.pop("base", None)
+    if base_file is not None:
+        if mapping:
+            raise InputError("give the base case as base = 'case.toml' or as tables, not both.")
+        path = Path(base_file)
+        path = path if path.is_absolute() or base_dir is None else base_dir / path
+        try:
+            mapping = tomllib.loads(path.read_text())
+        except OSError as exc:
+            raise InputError(f"cannot read base case '{path}': {exc.strerror}.") from None
+    load_case(mapping)  # the base case itself must be valid
+    axes = tuple(_axis(key, spec) for key, spec in table.items())
+    if mode == "zip" and len({len(a.values) for a in axes}) > 1:
+        raise InputError("sweep.mode = 'zip' needs axes of equal length, got "
+                         + ", ".join(f"{a.key}: {len(a.values)}" for a in axes) + ".")
+    return Study(mapping, axes, mode, chunk)
+
+
+# ----------------------------------------------------------------------------- computing
+def _solve_point(study: Study, index: int, orders: int, solver) -> tuple[np.ndarray, np.ndarray, np.ndarray, str]:
+    """(scalars, cos, sin, message) of one point; a failure gives NaNs and its reason."""
+    nan = np.full(orders + 1, np.nan)
+    try:
+        case = load_case(study.mapping(index))
+        solution = (solver or case.solver).solve(case.model())
+        s = solution.summary(orders)
+    except (InputError, ConvergenceError) as exc:
+        return np.full(len(SCALARS) + 3, np.nan), nan, nan.copy(), f"failed: {exc}"
+    r = s.solver
+    scalars = [s.peak_force, s.max_force, s.min_force, s.work_per_cycle, r.residual, r.iterations, r.nfev, 1.0]
+    return np.array(scalars, dtype=float), s.harmonics.cos, s.harmonics.sin, "ok"
+
+
+def _chunk_file(parts: Path, number: int) -> Path:
+    return parts / f"chunk-{number:06d}.npz"
+
+
+def _atomic_save(path: Path, **arrays) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "wb") as handle:
+        np.savez(handle, **arrays)
+        handle.flush()
+        os.fsync(handle.fileno())
+    os.replace(tmp, path)
+
+
+def sweep(study: Study | Mapping | str | Path, out: str | Path | None = None, workers: int | None = None,
+          progress: bool = False, solver=None, executor=None):
+    """Solve every point of a study; returns an :class:`xarray.Dataset` (and writes ``out``).
+
+    With ``out``, finished chunks are checkpointed in ``<out>.parts/`` and reused when the
+    same study is run again; the NetCDF file appears atomically at the end. ``executor``
+    is anything with ``map(function, iterable)`` (a :class:`concurrent.futures` executor
+    or a Dask client's ``map`` wrapped to gather) that runs chunks elsewhere.
+    """
+    from concurrent.futures import ThreadPoolExecutor
+
+    study = study if isinstance(study, Study) else load_study(study)
+    orders = load_case(study.base).harmonics
+    n_chunks = math.ceil(study.size / study.chunk)
+    parts = None
+    done: dict[int, dict[str, np.ndarray]] = {}
+    if out is not None:
+        out = Path(out)
+        parts = out.with_name(out.name + ".parts")
+        parts.mkdir(parents=True, exist_ok=True)
+        stamp = parts / "study.json"
+        if stamp.exists() and json.loads(stamp.read_text()).get("fingerprint") != study.fingerprint():
+            raise InputError(f"'{parts}' holds checkpoints of another study; remove it or choose another --out.")
+        stamp.write_text(json.dumps({"fingerprint": study.fingerprint()}))
+        for number in range(n_chunks):
+            path = _chunk_file(parts, number)
+            if path.exists():
+                with np.load(path) as data:
+                    done[number] = {k: data[k] for k in data.files}
+
+    def run_chunk(number: int) -> dict[str, np.ndarray]:
+        indices = range(number * study.chunk, min((number + 1) * study.chunk, study.size))
+        rows = [_solve_point(study, i, orders, solver) for i in indices]
+        arrays = {"scalars": np.array([r[0] for r in rows]), "cos": np.array([r[1] for r in rows]),
+                  "sin": np.array([r[2] for r in rows]), "message": np.array([r[3] for r in rows])}
+        if parts is not None:
+            _atomic_save(_chunk_file(parts, number), **arrays)
+        return arrays
+
+    todo = [n for n in range(n_chunks) if n not in done]
+    resumed = int(sum(len(d["message"]) for d in done.values()))
+    bar = progress_bar(study.size, progress, unit="point")
+    bar.update(sum(len(d["message"]) for d in done.values()))
+    try:
+        if executor is not None:
+            for number, arrays in zip(todo, executor.map(run_chunk, todo), strict=True):
+                done[number] = arrays
+                bar.update(len(arrays["message"]))
+        else:
+            with ThreadPoolExecutor(max_workers=workers or os.cpu_count() or 1) as pool:
+                for number, arrays in zip(todo, pool.map(run_chunk, todo), strict=True):
+                    done[number] = arrays
+                    bar.update(len(arrays["message"]))
+    finally:
+        bar.close()
+    dataset = _dataset(study, orders, [done[n] for n in range(n_chunks)])
+    dataset.attrs["resumed_points"] = resumed
+    if out is not None:
+        tmp = out.with_name(f".{out.name}.tmp")
+        dataset.to_netcdf(str(tmp), engine="scipy")
+        os.replace(tmp, out)
+        for path in parts.iterdir():
+            path.unlink()
+        parts.rmdir()
+    return dataset
+
+
+def _dataset(study: Study, orders: int, chunks: list[dict[str, np.ndarray]]):
+    import xarray as xr
+
+    scalars = np.concatenate([c["scalars"] for c in chunks])
+    cos = np.concatenate([c["cos"] for c in chunks])
+    sin = np.concatenate([c["sin"] for c in chunks])
+    messages = np.concatenate([c["message"] for c in chunks]).astype(str)
+    shape = study.shape
+    if study.mode == "zip":
+        dims = ("point",)
+        coords = {a.key: ("point", np.asarray(a.values)) for a in study.axes}
+    else:
+        dims = tuple(a.key for a in study.axes)
+        coords = {a.key: np.asarray(a.values) for a in study.axes}
+    coords["order"] = np.arange(orders + 1)
+    grid = dims + ("order",)
+    data = {name: (dims, scalars[:, i].reshape(shape)) for i, name in enumerate(SCALARS)}
+    data["iterations"] = (dims, scalars[:, 5].reshape(shape))
+    data["nfev"] = (dims, scalars[:, 6].reshape(shape))
+    data["converged"] = (dims, np.nan_to_num(scalars[:, 7]).astype(np.int8).reshape(shape))
+    data["message"] = (dims, messages.reshape(shape))
+    data["force_cos"] = (grid, cos.reshape(shape + (orders + 1,)))
+    data["force_sin"] = (grid, sin.reshape(shape + (orders + 1,)))
+    data["force_amplitude"] = (grid, np.hypot(cos, sin).reshape(shape + (orders + 1,)))
+    data["force_phase_deg"] = (grid, np.degrees(np.arctan2(sin, cos)).reshape(shape + (orders + 1,)))
+    ds = xr.Dataset(data, coords=coords)
+    for name, unit in UNITS.items():
+        ds[name].attrs["units"] = unit
+    ds["converged"].attrs["description"] = "1 where the point converged, 0 where it failed (see message)"
+    ds["force_cos"].attrs["description"] = "F_C,k of F_D = F_0 + sum_k [F_C,k cos k psi + F_S,k sin k psi]"
+    ds.attrs.update({"title": "semidamp sweep", "base_case": json.dumps(study.base), "sweep_mode": study.mode,
+                     "swept_keys": json.dumps([a.key for a in study.axes]), "failed_points": int(np.sum(
+                         ds["converged"].values == 0))})
+    return ds
+
+
+def to_long_table(dataset) -> list[list]:
+    """The dataset as rows of a long table: swept keys, order, then every quantity."""
+    frame = dataset.drop_vars("message").to_dataframe().reset_index()
+    return [list(frame.columns)] + frame.values.tolist()
