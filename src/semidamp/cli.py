@@ -44,6 +44,11 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--csv", metavar="FILE", help="also write a long table as CSV")
     sweep.add_argument("--workers", type=int, default=None, help="threads (default: every core)")
     sweep.add_argument("--quiet", action="store_true", help="no progress bar")
+    opt = commands.add_parser("optimize", help="an optimal valve schedule under force and damping constraints")
+    opt.add_argument("problem", help="problem file (TOML): [case], [design], [objective], [constraints]")
+    opt.add_argument("--json", action="store_true", help="print one JSON object")
+    opt.add_argument("--method", choices=("slsqp", "hhc"), default=None,
+                     help="SLSQP with sensitivities (default) or the HHC iteration")
     return parser
 
 
@@ -151,10 +156,27 @@ def run_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def run_optimize(args: argparse.Namespace) -> int:
+    from semidamp.studies.optimize import optimize
+
+    result = optimize(args.problem, method=args.method)
+    if args.json:
+        print(json.dumps(result.to_dict(), indent=2))
+    else:
+        print(f"method             {result.method}: {result.message}")
+        print(f"objective          {result.objective:.6g}")
+        print(f"peak force         {result.peak_force:.6g} N")
+        print(f"work per cycle     {result.work_per_cycle:.6g} J")
+        print(f"feasible           {result.feasible} (largest violation {result.violation:.3g})")
+        print(f"activity           {json.dumps(result.activity)}")
+    return 0 if result.feasible else EXIT_POINTS_FAILED
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    commands = {"solve": run_solve, "reproduce": run_reproduce, "sweep": run_sweep, "optimize": run_optimize}
     try:
-        return {"solve": run_solve, "reproduce": run_reproduce, "sweep": run_sweep}[args.command](args)
+        return commands[args.command](args)
     except InputError as exc:
         print(f"semidamp: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
