@@ -60,3 +60,19 @@ def test_reproduce_command(tmp_path, capsys):
     blocker = tmp_path / "file"
     blocker.write_text("x")
     assert main(["reproduce", "--out", str(blocker), "--quiet"]) == 2
+
+
+def test_study_plots():
+    from semidamp.studies import optimize, sweep
+
+    one = sweep({"activity": {"kind": "harmonic", "order": 3, "amplitude": 0.25},
+                 "sweep": {"activity.phase_deg": [0, 120, 240]}})
+    two = sweep({"activity": {"kind": "harmonic", "order": 2, "amplitude": 0.2},
+                 "sweep": {"activity.phase_deg": [0, 90, 180], "activity.amplitude": [0.1, 0.2]}})
+    best = optimize({"design": {"kind": "multiharmonic", "orders": [2], "bound": 0.3},
+                     "objective": {"minimize": "amplitude", "orders": [3]}, "method": {"starts": 1}})
+    for fig in (plotting.sweep_argand(one), plotting.sweep_heatmap(two, 3), plotting.optimization_history(best),
+                plotting.schedule(best)):
+        assert isinstance(fig, Figure) and fig.axes
+    with pytest.raises(ValueError, match="one-dimensional"):
+        plotting.sweep_argand(two)

@@ -43,6 +43,7 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--out", metavar="FILE", required=True, help="NetCDF output (.nc)")
     sweep.add_argument("--csv", metavar="FILE", help="also write a long table as CSV")
     sweep.add_argument("--workers", type=int, default=None, help="threads (default: every core)")
+    sweep.add_argument("--scheduler", metavar="ADDRESS", help="run on a Dask distributed cluster (tcp://host:port)")
     sweep.add_argument("--quiet", action="store_true", help="no progress bar")
     opt = commands.add_parser("optimize", help="an optimal valve schedule under force and damping constraints")
     opt.add_argument("problem", help="problem file (TOML): [case], [design], [objective], [constraints]")
@@ -136,7 +137,19 @@ def run_sweep(args: argparse.Namespace) -> int:
     if args.workers is not None and args.workers < 1:
         raise InputError(f"--workers {args.workers}: must be >= 1.")
     study = load_study(args.study)
-    dataset = sweep(study, out, workers=args.workers, progress=not args.quiet)
+    client = None
+    if args.scheduler:
+        from distributed import Client
+
+        try:
+            client = Client(args.scheduler, timeout=5)
+        except OSError as exc:
+            raise InputError(f"--scheduler {args.scheduler}: cannot reach a Dask scheduler ({exc}).") from None
+    try:
+        dataset = sweep(study, out, workers=args.workers, progress=not args.quiet, executor=client)
+    finally:
+        if client is not None:
+            client.close()
     if csv_path:
         header, *rows = to_long_table(dataset)
         atomic_write_rows(csv_path, header, rows)

@@ -249,3 +249,71 @@ def paper_figure(data) -> Figure:
     if n == 13:
         return argand_loops(list(r.values()))
     raise ValueError(f"no paper figure {n}.")
+
+
+# ----------------------------------------------------------------------------- studies
+def sweep_argand(dataset, orders: Sequence[int] = tuple(range(2, 9)), ax=None) -> Figure:
+    """Argand loops of the force harmonics along a one-dimensional sweep (Fig. 13 for any sweep)."""
+    dims = [d for d in dataset["force_cos"].dims if d != "order"]
+    if len(dims) != 1:
+        raise ValueError(f"sweep_argand needs a one-dimensional sweep, this one has {dims}.")
+    fig, ax = _axes(ax, (7, 7))
+    for k in orders:
+        c = dataset["force_cos"].sel(order=k).values
+        s = dataset["force_sin"].sel(order=k).values
+        (line,) = ax.plot(c, s, ".-", lw=1, ms=3)
+        ax.text(c[0], s[0], f" {k}R", color=line.get_color(), fontsize=9)
+    ax.axhline(0, color="0.7", lw=0.6)
+    ax.axvline(0, color="0.7", lw=0.6)
+    ax.set(xlabel=r"cosine component $F_{C,k}$ [N]", ylabel=r"sine component $F_{S,k}$ [N]",
+           title=f"harmonics along {dims[0]}")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(alpha=0.3)
+    return fig
+
+
+def sweep_heatmap(dataset, order: int, quantity: str = "force_amplitude", ax=None) -> Figure:
+    """A harmonic's amplitude (or another variable with ``order``) over two swept axes."""
+    field = dataset[quantity].sel(order=order) if "order" in dataset[quantity].dims else dataset[quantity]
+    if field.ndim != 2:
+        raise ValueError(f"sweep_heatmap needs two swept axes, this field has dims {field.dims}.")
+    fig, ax = _axes(ax, (7, 5))
+    y_name, x_name = field.dims
+    mesh = ax.pcolormesh(field[x_name].values, field[y_name].values, field.values, shading="auto")
+    unit = dataset[quantity].attrs.get("units", "")
+    fig.colorbar(mesh, ax=ax, label=f"{order}R {quantity.replace('_', ' ')} [{unit}]")
+    ax.set(xlabel=x_name, ylabel=y_name)
+    return fig
+
+
+def optimization_history(optimum, ax=None) -> Figure:
+    """The objective over the optimiser's iterations."""
+    fig, ax = _axes(ax, (6, 4))
+    values = [h["objective"] for h in optimum.history if "objective" in h]
+    ax.plot(np.arange(len(values)), values, "o-", color="k")
+    ax.set(xlabel="iteration", ylabel=f"objective ({optimum.method})")
+    if values and min(values) > 0:
+        ax.set_yscale("log")
+    ax.grid(alpha=0.3)
+    return fig
+
+
+def schedule(optimum, passive=None) -> Figure:
+    """The optimal valve schedule beside the passive one: opening and force over the azimuth."""
+    from semidamp.api import solve
+
+    optimal = solve({"activity": optimum.activity})
+    passive = passive or solve()
+    fig = Figure(figsize=(9, 6), layout="constrained")
+    top, bottom = fig.subplots(2, 1, sharex=True)
+    for result, label, style in ((passive, "passive", "--"), (optimal, "optimal", "-")):
+        g = _grid(result)
+        psi = np.degrees(g["azimuth"])
+        top.plot(psi, g["valve_parameter"] / result.case.valve.reference, style, color="k", label=label)
+        bottom.plot(psi, g["force"], style, color="k", label=label)
+    top.set(ylabel=r"normalized opening $\bar p(\psi)$ [-]")
+    bottom.set(xlabel=AZIMUTH, ylabel=FORCE, xlim=(0, 360), xticks=np.arange(0, 361, 45))
+    for ax in (top, bottom):
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize="small")
+    return fig

@@ -88,3 +88,30 @@ def test_killed_sweep_resumes_without_recomputing_and_gives_the_same_file(tmp_pa
     assert np.array_equal(resumed["force_cos"].values, fresh["force_cos"].values)
     assert np.array_equal(resumed["peak_force"].values, fresh["peak_force"].values)
     assert not parts.exists()  # checkpoints removed once the file is in place
+
+
+def test_a_dask_local_cluster_gives_the_local_result(tmp_path):
+    from distributed import Client, LocalCluster
+
+    study = dict(BASE, sweep={"activity.phase_deg": {"start": 0, "stop": 330, "num": 12}, "chunk": 3})
+    local = sweep(study)
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        remote = sweep(study, tmp_path / "r.nc", executor=client)
+        address = cluster.scheduler_address
+        (tmp_path / "s.toml").write_text('[activity]\nkind = "harmonic"\norder = 3\namplitude = 0.25\n[sweep]\n'
+                                         '"activity.phase_deg" = {start = 0, stop = 330, num = 12}\nchunk = 3\n')
+        assert main(["sweep", str(tmp_path / "s.toml"), "--out", str(tmp_path / "cli.nc"), "--scheduler", address,
+                     "--quiet"]) == 0
+    for name in ("force_cos", "force_sin", "peak_force", "work_per_cycle", "converged"):
+        assert np.array_equal(remote[name].values, local[name].values)
+    assert np.array_equal(xr.open_dataset(tmp_path / "cli.nc", engine="scipy")["force_cos"].values,
+                          local["force_cos"].values)
+
+
+def test_an_unreachable_scheduler_is_a_clear_error(tmp_path, capsys):
+    (tmp_path / "s.toml").write_text('[sweep]\n"activity.amplitude" = [0.1]\n[activity]\nkind = "harmonic"\n'
+                                     'order = 1\namplitude = 0.1\n')
+    code = main(["sweep", str(tmp_path / "s.toml"), "--out", str(tmp_path / "r.nc"), "--scheduler",
+                 "tcp://127.0.0.1:9", "--quiet"])
+    assert code == 2 and "cannot reach a Dask scheduler" in capsys.readouterr().err

@@ -157,6 +157,32 @@ def _solve_point(study: Study, index: int, orders: int, solver) -> tuple[np.ndar
     return np.array(scalars, dtype=float), s.harmonics.cos, s.harmonics.sin, "ok"
 
 
+def compute_chunk(study: Study, number: int, orders: int, solver=None) -> dict[str, np.ndarray]:
+    """The points of chunk ``number`` (a fixed index range): a pure function, run anywhere."""
+    indices = range(number * study.chunk, min((number + 1) * study.chunk, study.size))
+    rows = [_solve_point(study, i, orders, solver) for i in indices]
+    return {"scalars": np.array([r[0] for r in rows]), "cos": np.array([r[1] for r in rows]),
+            "sin": np.array([r[2] for r in rows]), "message": np.array([r[3] for r in rows])}
+
+
+def _run_chunks(study: Study, todo: list[int], orders: int, solver, workers, executor):
+    """Yield (chunk number, arrays) as chunks finish: local threads, an executor, or Dask."""
+    if executor is not None and hasattr(executor, "submit") and hasattr(executor, "gather"):
+        from distributed import as_completed  # a Dask client
+
+        futures = {executor.submit(compute_chunk, study, n, orders, solver, pure=False): n for n in todo}
+        for future in as_completed(futures):
+            yield futures[future], future.result()
+        return
+    if executor is not None:
+        yield from zip(todo, executor.map(lambda n: compute_chunk(study, n, orders, solver), todo), strict=True)
+        return
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(max_workers=workers or os.cpu_count() or 1) as pool:
+        yield from zip(todo, pool.map(lambda n: compute_chunk(study, n, orders, solver), todo), strict=True)
+
+
 def _chunk_file(parts: Path, number: int) -> Path:
     return parts / f"chunk-{number:06d}.npz"
 
@@ -176,11 +202,10 @@ def sweep(study: Study | Mapping | str | Path, out: str | Path | None = None, wo
 
     With ``out``, finished chunks are checkpointed in ``<out>.parts/`` and reused when the
     same study is run again; the NetCDF file appears atomically at the end. ``executor``
-    is anything with ``map(function, iterable)`` (a :class:`concurrent.futures` executor
-    or a Dask client's ``map`` wrapped to gather) that runs chunks elsewhere.
+    runs the chunks elsewhere: a ``dask.distributed.Client`` (chunks are submitted as
+    tasks of ``study.chunk`` points each, so scheduling overhead stays small) or any
+    :class:`concurrent.futures.Executor`. Local runs use ``workers`` threads (every core).
     """
-    from concurrent.futures import ThreadPoolExecutor
-
     study = study if isinstance(study, Study) else load_study(study)
     orders = load_case(study.base).harmonics
     n_chunks = math.ceil(study.size / study.chunk)
@@ -200,29 +225,16 @@ def sweep(study: Study | Mapping | str | Path, out: str | Path | None = None, wo
                 with np.load(path) as data:
                     done[number] = {k: data[k] for k in data.files}
 
-    def run_chunk(number: int) -> dict[str, np.ndarray]:
-        indices = range(number * study.chunk, min((number + 1) * study.chunk, study.size))
-        rows = [_solve_point(study, i, orders, solver) for i in indices]
-        arrays = {"scalars": np.array([r[0] for r in rows]), "cos": np.array([r[1] for r in rows]),
-                  "sin": np.array([r[2] for r in rows]), "message": np.array([r[3] for r in rows])}
-        if parts is not None:
-            _atomic_save(_chunk_file(parts, number), **arrays)
-        return arrays
-
     todo = [n for n in range(n_chunks) if n not in done]
     resumed = int(sum(len(d["message"]) for d in done.values()))
     bar = progress_bar(study.size, progress, unit="point")
-    bar.update(sum(len(d["message"]) for d in done.values()))
+    bar.update(resumed)
     try:
-        if executor is not None:
-            for number, arrays in zip(todo, executor.map(run_chunk, todo), strict=True):
-                done[number] = arrays
-                bar.update(len(arrays["message"]))
-        else:
-            with ThreadPoolExecutor(max_workers=workers or os.cpu_count() or 1) as pool:
-                for number, arrays in zip(todo, pool.map(run_chunk, todo), strict=True):
-                    done[number] = arrays
-                    bar.update(len(arrays["message"]))
+        for number, arrays in _run_chunks(study, todo, orders, solver, workers, executor):
+            if parts is not None:  # the driver checkpoints, wherever the chunk ran
+                _atomic_save(_chunk_file(parts, number), **arrays)
+            done[number] = arrays
+            bar.update(len(arrays["message"]))
     finally:
         bar.close()
     dataset = _dataset(study, orders, [done[n] for n in range(n_chunks)])

@@ -1,0 +1,55 @@
+"""Sweep throughput, locally and on a Dask LocalCluster with 2 workers, in one run.
+
+Run as ``python benchmarks/bench_sweep.py`` (``--points N`` for the size of the 3R
+amplitude-phase grid, default 32 x 32). Prints points per second and the ratio of the
+cluster run to the local one; both results are compared point by point.
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from semidamp.studies import sweep
+
+
+def study(n: int) -> dict:
+    return {"activity": {"kind": "harmonic", "order": 3, "amplitude": 0.25},
+            "solver": {"rtol": 1e-6, "tolerance": 1e-6},
+            "sweep": {"activity.phase_deg": {"start": 0, "stop": 360 * (n - 1) / n, "num": n},
+                      "activity.amplitude": {"start": 0.02, "stop": 0.5, "num": n}, "chunk": 64}}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--points", type=int, default=32, help="points per axis")
+    args = parser.parse_args()
+    spec = study(args.points)
+    size = args.points**2
+    sweep(study(4))  # warm the compile cache
+    with tempfile.TemporaryDirectory() as folder:
+        start = time.perf_counter()
+        local = sweep(spec, Path(folder) / "local.nc")
+        local_s = time.perf_counter() - start
+        from distributed import Client, LocalCluster
+
+        with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+                Client(cluster) as client:
+            sweep(study(4), executor=client)  # workers load the kernels once
+            start = time.perf_counter()
+            remote = sweep(spec, Path(folder) / "cluster.nc", executor=client)
+            cluster_s = time.perf_counter() - start
+    same = all(np.array_equal(local[v].values, remote[v].values) for v in ("force_cos", "force_sin", "peak_force"))
+    print("| run | points | s | points / s |")
+    print("| --- | ---: | ---: | ---: |")
+    print(f"| local threads (all cores), checkpointed | {size} | {local_s:.2f} | {size / local_s:.0f} |")
+    print(f"| Dask LocalCluster, 2 workers, checkpointed | {size} | {cluster_s:.2f} | {size / cluster_s:.0f} |")
+    print(f"\ncluster / local throughput: {local_s / cluster_s:.2f}; identical results: {same}")
+
+
+if __name__ == "__main__":
+    main()
