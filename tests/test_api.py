@@ -34,3 +34,12 @@ def test_shooting_and_marching_are_both_available():
     b = sd.solve(case, sd.TimeMarching())
     assert np.isclose(a.work_per_cycle, b.work_per_cycle, rtol=1e-9)
     assert a.solution.report.method == "shooting" and b.solution.report.method == "marching"
+
+
+def test_the_study_verbs_are_on_the_package():
+    s = sd.sensitivity({"activity": {"kind": "harmonic", "order": 2, "amplitude": 0.2}}, ["amplitude"])
+    assert s.matrix.shape == (2 * 9 + 2, 1)
+    ds = sd.sweep({"activity": {"kind": "harmonic", "order": 2, "amplitude": 0.2},
+                   "sweep": {"activity.amplitude": [0.1, 0.2]}})
+    assert float(ds["peak_force"].sel({"activity.amplitude": 0.2})) == sd.solve(
+        {"activity": {"kind": "harmonic", "order": 2, "amplitude": 0.2}}).peak_force

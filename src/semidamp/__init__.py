@@ -37,6 +37,27 @@ from semidamp.valve import ActiveValve
 
 __version__ = "0.1.0"
 
+
+def sweep(study, out=None, workers=None, progress=False, solver=None, executor=None):
+    """A parameter sweep to an xarray Dataset; see :func:`semidamp.studies.sweep`."""
+    from semidamp.studies.sweep import sweep as run
+
+    return run(study, out, workers, progress, solver, executor)
+
+
+def sensitivity(case, parameters, step=1e-4, solver=None):
+    """The T-matrix and more; see :func:`semidamp.studies.sensitivity`."""
+    from semidamp.studies.sensitivity import sensitivity as run
+
+    return run(case, parameters, step, solver)
+
+
+def optimize(problem, method=None):
+    """An optimal valve schedule; see :func:`semidamp.studies.optimize`."""
+    from semidamp.studies.optimize import optimize as run
+
+    return run(problem, method)
+
 __all__ = [
     "ActiveValve", "Analysis", "Case", "CircularOrifice", "ConstantActivity", "ConvergenceError",
     "DamperGeometry", "Fluid", "HarmonicMotion", "Harmonics", "IncompressibleDamper", "InputError",
@@ -44,5 +65,5 @@ __all__ = [
     "PiecewiseCubicActivity", "PolynomialLaw", "Pseudosection", "RationalPolynomialLaw", "ReliefValve",
     "Result", "SampledMotion", "SaturatedActivity", "Series", "Shooting", "SingleHarmonicActivity",
     "SingleStateDamper", "SlotValve", "SolverReport", "Summary", "TimeMarching", "load_case",
-    "parallel", "series", "solve", "solve_many",
+    "optimize", "parallel", "sensitivity", "series", "solve", "solve_many", "sweep",
 ]

@@ -31,8 +31,8 @@ def test_slsqp_schedule_meets_its_constraints_on_an_independent_re_solve():
     assert result.feasible and result.converged
     s, lo, hi = recheck(result.activity)
     assert s.harmonics.amplitude[3] ** 2 == pytest.approx(result.objective, rel=1e-6, abs=1e-6 * s.peak_force)
-    assert s.peak_force <= 20000.0 * (1 + 1e-9) and s.work_per_cycle >= 400.0 * (1 - 1e-9)
-    assert 0.2 - 1e-9 <= lo and hi <= 2.0 + 1e-9
+    assert s.peak_force <= 20000.0 and s.work_per_cycle >= 400.0  # as stated, not to a tolerance
+    assert 0.2 <= lo and hi <= 2.0
     passive = sd.solve().harmonics.amplitude[3]
     assert s.harmonics.amplitude[3] < 0.8 * passive
     # 3R is not cancelled because a constraint stops it: one of them is active
@@ -45,7 +45,7 @@ def test_hhc_iteration_cancels_the_harmonic_and_reports_feasibility_as_re_solved
     result = optimize(PROBLEM, method="hhc")
     s, lo, hi = recheck(result.activity)
     assert s.harmonics.amplitude[3] < 1e-3 * sd.solve().harmonics.amplitude[3]
-    holds = s.work_per_cycle >= 400.0 * (1 - 1e-9) and s.peak_force <= 20000.0 * (1 + 1e-9) and lo >= 0.2 - 1e-9
+    holds = s.work_per_cycle >= 400.0 and s.peak_force <= 20000.0 and lo >= 0.2
     assert result.feasible == holds
     assert result.work_per_cycle == pytest.approx(s.work_per_cycle, rel=1e-8)
 
@@ -56,7 +56,7 @@ def test_maximizing_work_with_a_piecewise_design():
                "method": {"starts": 2}}
     result = optimize(problem)
     s, _, _ = recheck(result.activity)
-    assert result.feasible and s.peak_force <= 25000.0 * (1 + 1e-9)
+    assert result.feasible and s.peak_force <= 25000.0
     assert s.work_per_cycle > sd.solve().work_per_cycle * 1.05
     assert s.work_per_cycle == pytest.approx(result.objective, rel=1e-8)
 

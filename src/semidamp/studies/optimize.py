@@ -36,6 +36,8 @@ CONSTRAINT_KEYS = ("peak_force_max", "work_per_cycle_min", "opening_min", "openi
 #: The opening constraint of a multiharmonic design is enforced on this many azimuths
 #: (linear in the design, so exact gradients) and then checked on the exact extremes.
 OPENING_SAMPLES = 720
+#: Relative margin inside every constraint (see _slsqp).
+MARGIN = 1e-6
 
 
 @dataclass
@@ -239,9 +241,10 @@ def _finish(problem: Problem, ev: _Evaluator, u: np.ndarray, converged: bool, me
     values = np.concatenate([s.harmonics.cos, s.harmonics.sin, [s.work_per_cycle, s.peak_force]])
     objective, _ = ev.objective(values, None)
     violation = _violation(problem, values, u)
+    feasible = violation == 0.0
     return Optimum(np.asarray(u, float), mapping["activity"], objective, s.peak_force, s.work_per_cycle,
-                   s.harmonics.to_list(), converged, violation <= 1e-6, violation,
-                   message if violation <= 1e-6 else f"infeasible: least violation found {violation:.3g}",
+                   s.harmonics.to_list(), converged, feasible, violation,
+                   message if feasible else f"infeasible: least violation found {violation:.3g}",
                    method, history)
 
 
@@ -250,23 +253,26 @@ def _slsqp(problem: Problem, ev: _Evaluator, seed: int = 0) -> Optimum:
     c = problem.constraints
     psi = np.linspace(0.0, 2 * np.pi, OPENING_SAMPLES, endpoint=False)
     constraints = []
+    # SLSQP meets its constraints to its own tolerance: aim a hair inside them, so that the
+    # re-solved optimum satisfies the limits as stated, not merely to 1e-9.
+    margin = MARGIN
     if "peak_force_max" in c:
-        constraints.append({"type": "ineq", "fun": lambda u: 1 - ev(u)[0][-1] / c["peak_force_max"],
+        constraints.append({"type": "ineq", "fun": lambda u: 1 - margin - ev(u)[0][-1] / c["peak_force_max"],
                             "jac": lambda u: -ev(u)[1][-1] / c["peak_force_max"]})
     if "work_per_cycle_min" in c:
-        constraints.append({"type": "ineq", "fun": lambda u: ev(u)[0][-2] / c["work_per_cycle_min"] - 1,
+        constraints.append({"type": "ineq", "fun": lambda u: ev(u)[0][-2] / c["work_per_cycle_min"] - 1 - margin,
                             "jac": lambda u: ev(u)[1][-2] / c["work_per_cycle_min"]})
     if problem.kind == "multiharmonic":
         basis = np.column_stack([f(k * psi) for k in problem.orders for f in (np.cos, np.sin)])
-        lo = c.get("opening_min", 0.05)  # the valve must stay open in any case
+        lo = c.get("opening_min", 0.05) + margin  # the valve must stay open in any case
         constraints.append({"type": "ineq", "fun": lambda u: problem.opening(u, psi) - lo, "jac": lambda u: basis})
         if "opening_max" in c:
-            constraints.append({"type": "ineq", "fun": lambda u: c["opening_max"] - problem.opening(u, psi),
+            constraints.append({"type": "ineq", "fun": lambda u: c["opening_max"] - margin - problem.opening(u, psi),
                                 "jac": lambda u: -basis})
         bounds = [(-problem.bound, problem.bound)] * n
     else:
-        lo = max(-problem.bound, c.get("opening_min", 0.05) - 1)
-        hi = min(problem.bound, c.get("opening_max", np.inf) - 1)
+        lo = max(-problem.bound, c.get("opening_min", 0.05) - 1 + margin)
+        hi = min(problem.bound, c.get("opening_max", np.inf) - 1 - margin)
         bounds = [(lo, hi)] * n
     rng = np.random.default_rng(seed)
     starts = [np.zeros(n)] + [rng.uniform(-0.5, 0.5, n) * problem.bound for _ in range(max(problem.starts - 1, 0))]
