@@ -387,6 +387,16 @@ class Case:
         return load_case(mapping, name=self.name)
 
 
+def read_toml(path: Path, what: str) -> dict:
+    """The mapping of a TOML file; a missing or malformed file is an InputError naming it."""
+    try:
+        return tomllib.loads(Path(path).read_text())
+    except OSError as exc:
+        raise InputError(f"cannot read {what} '{path}': {exc.strerror}.") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"{what} '{path}' is not valid TOML: {exc}.") from None
+
+
 def load_case(source: str | Path | Mapping[str, Any] | None = None, name: str | None = None) -> Case:
     """A case from a TOML file path, a mapping of the TOML's structure, or None (Table 2)."""
     base_dir = None
@@ -395,14 +405,7 @@ def load_case(source: str | Path | Mapping[str, Any] | None = None, name: str | 
         name = name or "table2"
     elif isinstance(source, str | Path):
         path = Path(source)
-        try:
-            text = path.read_text()
-        except OSError as exc:
-            raise InputError(f"cannot read case file '{path}': {exc.strerror}.") from None
-        try:
-            mapping = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise InputError(f"case file '{path}' is not valid TOML: {exc}.") from None
+        mapping = read_toml(path, "case file")
         base_dir = path.parent
         name = name or path.stem
     else:

@@ -17,7 +17,6 @@ and ``[constraints]``; see the README.
 
 from __future__ import annotations
 
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,7 +25,7 @@ from typing import Any
 import numpy as np
 from scipy.optimize import minimize
 
-from semidamp.cases import load_case
+from semidamp.cases import load_case, read_toml
 from semidamp.errors import InputError, suggest
 from semidamp.studies.sensitivity import output_names, outputs_of, sensitivity
 
@@ -95,12 +94,7 @@ def load_problem(source: str | Path | Mapping[str, Any]) -> Problem:
     base_dir = None
     if isinstance(source, str | Path):
         path = Path(source)
-        try:
-            data = tomllib.loads(path.read_text())
-        except OSError as exc:
-            raise InputError(f"cannot read problem file '{path}': {exc.strerror}.") from None
-        except tomllib.TOMLDecodeError as exc:
-            raise InputError(f"problem file '{path}' is not valid TOML: {exc}.") from None
+        data = read_toml(path, "problem file")
         base_dir = path.parent
     else:
         data = dict(source)
@@ -111,7 +105,7 @@ def load_problem(source: str | Path | Mapping[str, Any]) -> Problem:
     case = data.get("case", {})
     if isinstance(case, str):
         path = Path(case) if Path(case).is_absolute() or base_dir is None else base_dir / case
-        case = tomllib.loads(path.read_text())
+        case = read_toml(path, "case file")
     if "activity" in case:
         raise InputError("[case] must not hold an activity: the design replaces it.")
     load_case(case)

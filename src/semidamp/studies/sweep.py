@@ -14,7 +14,6 @@ import hashlib
 import json
 import math
 import os
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from semidamp.api import progress_bar
-from semidamp.cases import SCHEMA, load_case
+from semidamp.cases import SCHEMA, load_case, read_toml
 from semidamp.errors import ConvergenceError, InputError, suggest
 
 MODES = ("product", "zip")
@@ -105,12 +104,7 @@ def load_study(source: str | Path | Mapping[str, Any]) -> Study:
     base_dir = None
     if isinstance(source, str | Path):
         path = Path(source)
-        try:
-            mapping = tomllib.loads(path.read_text())
-        except OSError as exc:
-            raise InputError(f"cannot read study file '{path}': {exc.strerror}.") from None
-        except tomllib.TOMLDecodeError as exc:
-            raise InputError(f"study file '{path}' is not valid TOML: {exc}.") from None
+        mapping = read_toml(path, "study file")
         base_dir = path.parent
     else:
         mapping = dict(source)
@@ -130,10 +124,7 @@ def load_study(source: str | Path | Mapping[str, Any]) -> Study:
             raise InputError("give the base case as base = 'case.toml' or as tables, not both.")
         path = Path(base_file)
         path = path if path.is_absolute() or base_dir is None else base_dir / path
-        try:
-            mapping = tomllib.loads(path.read_text())
-        except OSError as exc:
-            raise InputError(f"cannot read base case '{path}': {exc.strerror}.") from None
+        mapping = read_toml(path, "base case")
     load_case(mapping)  # the base case itself must be valid
     axes = tuple(_axis(key, spec) for key, spec in table.items())
     if mode == "zip" and len({len(a.values) for a in axes}) > 1:
