@@ -156,17 +156,25 @@ class BatchSummary:
         return sum(a.nbytes for a in arrays)
 
 
-def _solve_one(case: Case, solver: AbstractPeriodicSolver | None, summaries_only: bool):
+def _solve_one(item: CaseLike, solver: AbstractPeriodicSolver | None, summaries_only: bool):
+    """(result or summary, message, harmonic orders) of one case; the case is built here, in
+    the worker, and dropped afterwards when only summaries are kept."""
+    case = _as_case(item)
     active = solver or case.solver
     try:
         solution = active.solve(case.model())
     except ConvergenceError as exc:
         if not summaries_only:
             raise
-        return None, str(exc)
+        return None, str(exc), case.harmonics
     if summaries_only:
-        return solution.summary(case.harmonics), solution.report.message
-    return Result(case, solution), solution.report.message
+        s = solution.summary(case.harmonics)
+        r = s.solver
+        # keep a compact row, not the Summary object: 10^5 of them must stay small
+        row = (np.array([s.peak_force, s.max_force, s.min_force, s.work_per_cycle, r.residual]),
+               s.harmonics.cos, s.harmonics.sin, r.converged, r.iterations, r.nfev)
+        return row, r.message, case.harmonics
+    return Result(case, solution), solution.report.message, case.harmonics
 
 
 def solve_many(
@@ -180,11 +188,12 @@ def solve_many(
 
     The compiled kernels release the GIL, so threads run them in parallel. Every case
     is solved on its own from its own initial guess, so results never depend on the
-    order of the cases or on the number of workers. With ``summaries_only`` the result
-    is a :class:`BatchSummary` of arrays (a failed case is a row with ``converged``
-    false and its message, instead of an exception): 10^5 cases take a few tens of MB.
+    order of the cases or on the number of workers. Cases given as mappings or paths are
+    built in the workers, one at a time. With ``summaries_only`` the result is a
+    :class:`BatchSummary` of arrays (a failed case is a row with ``converged`` false and its
+    message, instead of an exception), about 200 bytes a case.
     """
-    cases = [_as_case(case) for case in cases]
+    cases = list(cases)
     workers = os.cpu_count() or 1 if workers is None else int(workers)
     if workers < 1:
         raise InputError(f"workers = {workers} must be >= 1.")
@@ -204,34 +213,31 @@ def solve_many(
     finally:
         bar.close()
     if not summaries_only:
-        return [result for result, _ in outcomes]
-    return _batch(cases, outcomes)
+        return [result for result, _, _ in outcomes]
+    return _batch(outcomes)
 
 
-def _batch(cases: list[Case], outcomes) -> BatchSummary:
-    orders = {case.harmonics for case in cases}
+def _batch(outcomes) -> BatchSummary:
+    orders = {harmonics for _, _, harmonics in outcomes}
     if len(orders) > 1:
         raise InputError(f"summaries_only needs one output.harmonics for all cases, got {sorted(orders)}.")
-    n = len(cases)
-    k = orders.pop() + 1 if cases else 1
+    n = len(outcomes)
+    k = orders.pop() + 1 if outcomes else 1
     nan = np.full(n, np.nan)
     out = BatchSummary(nan.copy(), nan.copy(), nan.copy(), nan.copy(), np.full((n, k), np.nan),
                        np.full((n, k), np.nan), np.zeros(n, bool), np.zeros(n, np.int64), nan.copy(),
                        np.zeros(n, np.int64), [])
-    for i, (summary, message) in enumerate(outcomes):
+    for i, (row, message, _) in enumerate(outcomes):
         out.messages.append(message)
-        if summary is None:
+        if row is None:
             continue
-        out.peak_force[i] = summary.peak_force
-        out.max_force[i] = summary.max_force
-        out.min_force[i] = summary.min_force
-        out.work_per_cycle[i] = summary.work_per_cycle
-        out.harmonics_cos[i] = summary.harmonics.cos
-        out.harmonics_sin[i] = summary.harmonics.sin
-        out.converged[i] = summary.solver.converged
-        out.iterations[i] = summary.solver.iterations
-        out.residual[i] = summary.solver.residual
-        out.nfev[i] = summary.solver.nfev
+        scalars, cos, sin, converged, iterations, nfev = row
+        out.peak_force[i], out.max_force[i], out.min_force[i], out.work_per_cycle[i], out.residual[i] = scalars
+        out.harmonics_cos[i] = cos
+        out.harmonics_sin[i] = sin
+        out.converged[i] = converged
+        out.iterations[i] = iterations
+        out.nfev[i] = nfev
     return out
 
 
