@@ -34,9 +34,12 @@ DESIGN_KINDS = ("multiharmonic", "piecewise")
 CONSTRAINT_KEYS = ("peak_force_max", "work_per_cycle_min", "opening_min", "opening_max")
 #: The opening constraint of a multiharmonic design is enforced on this many azimuths
 #: (linear in the design, so exact gradients) and then checked on the exact extremes.
-OPENING_SAMPLES = 720
-#: Relative margin inside every constraint (see _slsqp).
+OPENING_SAMPLES = 2048
+#: Relative margin inside the force and work constraints (see _slsqp).
 MARGIN = 1e-6
+#: Margin inside the opening bounds: between samples 2 pi/2048 apart a trigonometric
+#: polynomial of order k and amplitude A dips at most about 1.2e-6 k^2 A below them.
+OPENING_MARGIN = 1e-4
 
 
 @dataclass
@@ -258,10 +261,11 @@ def _slsqp(problem: Problem, ev: _Evaluator, seed: int = 0) -> Optimum:
                             "jac": lambda u: ev(u)[1][-2] / c["work_per_cycle_min"]})
     if problem.kind == "multiharmonic":
         basis = np.column_stack([f(k * psi) for k in problem.orders for f in (np.cos, np.sin)])
-        lo = c.get("opening_min", 0.05) + margin  # the valve must stay open in any case
+        lo = c.get("opening_min", 0.05) + OPENING_MARGIN  # the valve must stay open in any case
         constraints.append({"type": "ineq", "fun": lambda u: problem.opening(u, psi) - lo, "jac": lambda u: basis})
         if "opening_max" in c:
-            constraints.append({"type": "ineq", "fun": lambda u: c["opening_max"] - margin - problem.opening(u, psi),
+            constraints.append({"type": "ineq",
+                                "fun": lambda u: c["opening_max"] - OPENING_MARGIN - problem.opening(u, psi),
                                 "jac": lambda u: -basis})
         bounds = [(-problem.bound, problem.bound)] * n
     else:
