@@ -17,7 +17,7 @@ import copy
 import functools
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.interpolate import PchipInterpolator
@@ -601,8 +601,3 @@ def parallel(*restrictors: AbstractRestrictor) -> AbstractRestrictor:
     if not restrictors:
         raise InputError("parallel() needs at least one restrictor.")
     return functools.reduce(Parallel, restrictors)
-
-
-def field_names(restrictor: AbstractRestrictor) -> list[str]:
-    """Names of the dataclass fields of a leaf restrictor (for messages)."""
-    return [f.name for f in fields(restrictor) if not f.name.startswith("_")]  # type: ignore[arg-type]

@@ -306,28 +306,6 @@ def valve_flow(dp, scale, elem, branch_start, terms):
 
 
 @nb.njit(**JIT)
-def pressure_for_flow(q, scale, elem, branch_start, terms):
-    """The quasi-static drop with valve flow q (bisection on the increasing valve law)."""
-    target = abs(q)
-    if target == 0.0:
-        return 0.0
-    hi = 1.0
-    while valve_flow(hi, scale, elem, branch_start, terms)[0] < target:
-        hi *= 4.0
-    lo = 0.0
-    for _ in range(200):
-        mid = 0.5 * (lo + hi)
-        if valve_flow(mid, scale, elem, branch_start, terms)[0] < target:
-            lo = mid
-        else:
-            hi = mid
-        if hi - lo <= 1e-15 * hi:
-            break
-    return hi if q > 0 else -hi
-
-
-# ----------------------------------------------------------------------------- the model
-@nb.njit(**JIT)
 def rotate(c0, s0, psi0, delta):
     """(cos, sin) of psi0 + delta from c0 = cos psi0, s0 = sin psi0.
 
@@ -470,6 +448,50 @@ def _record(psi, force, extremes):
 
 
 @nb.njit(**JIT)
+def _land(psi, x, f, h, end_value, slope, atol, floor, geo, exc_kind, exc, act, elem, branch_start, terms,
+          n_harm, stage_f, scratch, extremes):
+    """Shorten a DOP853 step from (psi, x) so that it ends where dp (``slope`` false) or
+    d dp/dpsi (``slope`` true) is zero; ``end_value`` is that quantity at the full step h.
+
+    Illinois secant on the step length, every trial a full step, so the landing point has
+    the method's accuracy. For a slope, each trial's force is recorded into ``extremes``.
+    Returns (step length, trials).
+    """
+    start_value = f if slope else x
+    a, va, b, vb = 0.0, start_value, h, end_value
+    side = 0
+    h_c = h
+    trials = 0
+    for _ in range(60):
+        h_c = b - vb * (b - a) / (vb - va)
+        if not (a < h_c < b):
+            h_c = 0.5 * (a + b)
+        x_c, end, _, _ = dop853_step(psi, x, f, h_c, floor, geo, exc_kind, exc, act, elem, branch_start, terms,
+                                     n_harm, stage_f, scratch)
+        trials += 1
+        value = end[0] if slope else x_c
+        if slope:
+            _record(psi + h_c, geo[0] * x_c, extremes)
+        if value != 0.0 and (value > 0.0) == (start_value > 0.0):
+            a, va = h_c, value
+            if side == -1:
+                vb *= 0.5
+            side = -1
+        else:
+            b, vb = h_c, value
+            if side == 1:
+                va *= 0.5
+            side = 1
+        if value == 0.0:
+            break
+        # a crossing must land within 1e-3 atol; an extremum within 1e-7 rad, since a
+        # location error d costs only F'' d^2 / 2 in the extreme value
+        if (not slope and (abs(x_c) <= 1e-3 * atol or b - a <= 1e-15 * h)) or (slope and b - a <= 1e-7 * (1.0 + h)):
+            break
+    return h_c, trials
+
+
+@nb.njit(**JIT)
 def integrate(x0, psi_start, h0, rtol, atol, floor, geo, exc_kind, exc, act, elem, branch_start, terms, stops,
               stop_at_crossing, n_harm, max_steps, quad, extremes, grid, grid_x, grid_f, counters):
     """Integrate dp from dp(psi_start) = x0 to the last of ``stops`` (or to the first zero
@@ -550,30 +572,11 @@ def integrate(x0, psi_start, h0, rtol, atol, floor, geo, exc_kind, exc, act, ele
         err_old = max(err, 1e-4)
         crossed = x != 0.0 and x_new != 0.0 and (x > 0.0) != (x_new > 0.0)
         if crossed:
-            # The step crosses dp = 0: shorten it to end there (Illinois secant on h).
-            a, xa, b, xb = 0.0, x, h_try, x_new
-            side = 0
-            h_c = h_try
-            for _ in range(60):
-                h_c = b - xb * (b - a) / (xb - xa)
-                if not (a < h_c < b):
-                    h_c = 0.5 * (a + b)
-                x_c = dop853_step(psi, x, f, h_c, floor, geo, exc_kind, exc, act, elem, branch_start, terms,
-                                  n_harm, stage_f, trial_q)[0]
-                nfev += N_STAGES
-                counters[2] += 1
-                if x_c != 0.0 and (x_c > 0.0) == (x > 0.0):
-                    a, xa = h_c, x_c
-                    if side == -1:
-                        xb *= 0.5
-                    side = -1
-                else:
-                    b, xb = h_c, x_c
-                    if side == 1:
-                        xa *= 0.5
-                    side = 1
-                if abs(x_c) <= 1e-3 * atol or b - a <= 1e-15 * h_try:
-                    break
+            # The step crosses dp = 0: shorten it to end there.
+            h_c, trials = _land(psi, x, f, h_try, x_new, False, atol, floor, geo, exc_kind, exc, act, elem,
+                                branch_start, terms, n_harm, stage_f, trial_q, extremes)
+            nfev += trials * N_STAGES
+            counters[2] += trials
             h_try = h_c
             lands = False
             x_new = 0.0
@@ -621,44 +624,12 @@ def integrate(x0, psi_start, h0, rtol, atol, floor, geo, exc_kind, exc, act, ele
         return x, psi, h, nfev, NOT_FINITE, x_at_2pi
     for j in range(2 if not stop_at_crossing else 0):
         if math.isfinite(brackets[j, 5]):
-            trials = _refine_extremum(brackets[j, 0], brackets[j, 1], brackets[j, 2], brackets[j, 3],
-                                      brackets[j, 4], floor, geo, exc_kind, exc, act, elem, branch_start, terms,
-                                      n_harm, stage_f, trial_q, extremes)
-            nfev += trials
-            counters[3] += trials // N_STAGES
+            _, trials = _land(brackets[j, 0], brackets[j, 1], brackets[j, 2], brackets[j, 3], brackets[j, 4], True,
+                              atol, floor, geo, exc_kind, exc, act, elem, branch_start, terms, n_harm, stage_f,
+                              trial_q, extremes)
+            nfev += trials * N_STAGES
+            counters[3] += trials
     return x, psi, h, nfev, OK, x_at_2pi
-
-
-@nb.njit(**JIT)
-def _refine_extremum(psi, x, f, h, f_end, floor, geo, exc_kind, exc, act, elem, branch_start, terms, n_harm,
-                     stage_f, scratch, extremes):
-    """Land a trial step where d dp/dpsi = 0 and record the force there; returns evaluations."""
-    a, fa, b, fb = 0.0, f, h, f_end
-    side = 0
-    evaluations = 0
-    for _ in range(40):
-        h_c = b - fb * (b - a) / (fb - fa)
-        if not (a < h_c < b):
-            h_c = 0.5 * (a + b)
-        x_c, end, _, _ = dop853_step(psi, x, f, h_c, floor, geo, exc_kind, exc, act, elem, branch_start, terms,
-                                     n_harm, stage_f, scratch)
-        evaluations += N_STAGES
-        f_c = end[0]
-        _record(psi + h_c, geo[0] * x_c, extremes)
-        if f_c != 0.0 and (f_c > 0.0) == (f > 0.0):
-            a, fa = h_c, f_c
-            if side == -1:
-                fb *= 0.5
-            side = -1
-        else:
-            b, fb = h_c, f_c
-            if side == 1:
-                fa *= 0.5
-            side = 1
-        # A location error d costs F'' d^2 / 2 in the extreme value: 1e-7 rad is plenty.
-        if f_c == 0.0 or b - a <= 1e-7 * (1.0 + h):
-            break
-    return evaluations
 
 
 @nb.njit(**JIT)
