@@ -397,6 +397,13 @@ def read_toml(path: Path, what: str) -> dict:
         raise InputError(f"{what} '{path}' is not valid TOML: {exc}.") from None
 
 
+def read_source(source: str | Path | Mapping[str, Any], what: str) -> tuple[dict, Path | None]:
+    """(mapping, folder for relative paths) of a TOML path or a mapping given directly."""
+    if isinstance(source, str | Path):
+        return read_toml(Path(source), what), Path(source).parent
+    return dict(source), None
+
+
 def load_case(source: str | Path | Mapping[str, Any] | None = None, name: str | None = None) -> Case:
     """A case from a TOML file path, a mapping of the TOML's structure, or None (Table 2)."""
     base_dir = None

@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 from scipy.optimize import minimize
 
-from semidamp.cases import load_case, read_toml
+from semidamp.cases import load_case, read_source, read_toml
 from semidamp.errors import InputError, suggest
 from semidamp.studies.sensitivity import output_names, outputs_of, sensitivity
 
@@ -86,24 +86,12 @@ class Problem:
         return value
 
 
-def _need(table: Mapping, key: str, where: str):
-    if key not in table:
-        raise InputError(f"[{where}] needs {where}.{key}.")
-    return table[key]
-
-
 def load_problem(source: str | Path | Mapping[str, Any]) -> Problem:
     """A problem from a TOML path or a mapping with [case], [design], [objective], [constraints]."""
-    base_dir = None
-    if isinstance(source, str | Path):
-        path = Path(source)
-        data = read_toml(path, "problem file")
-        base_dir = path.parent
-    else:
-        data = dict(source)
+    data, base_dir = read_source(source, "problem file")
+    tables = ("case", "design", "objective", "constraints", "method")
     for table in data:
-        if table not in ("case", "design", "objective", "constraints", "method"):
-            tables = ["case", "design", "objective", "constraints", "method"]
+        if table not in tables:
             raise InputError(f"unknown table [{table}]{suggest(table, tables)}; allowed: {', '.join(tables)}.")
     case = data.get("case", {})
     if isinstance(case, str):

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from semidamp.api import progress_bar
-from semidamp.cases import SCHEMA, load_case, read_toml
+from semidamp.cases import SCHEMA, load_case, read_source, read_toml
 from semidamp.errors import ConvergenceError, InputError, suggest
 
 MODES = ("product", "zip")
@@ -101,14 +101,7 @@ def _axis(key: str, spec: Any) -> Axis:
 
 def load_study(source: str | Path | Mapping[str, Any]) -> Study:
     """A study from a TOML path or a mapping: case tables (or ``base``) plus ``[sweep]``."""
-    base_dir = None
-    if isinstance(source, str | Path):
-        path = Path(source)
-        mapping = read_toml(path, "study file")
-        base_dir = path.parent
-    else:
-        mapping = dict(source)
-    mapping = dict(mapping)
+    mapping, base_dir = read_source(source, "study file")
     table = dict(mapping.pop("sweep", {}) or {})
     if not table:
         raise InputError("a study needs a [sweep] table of dotted case keys.")
