@@ -107,3 +107,21 @@ def test_pseudosection_control_must_stay_within_bounds():
     ActiveValve(table, SingleHarmonicActivity(1, 0.4))
     with pytest.raises(InputError, match="outside"):
         ActiveValve(table, SingleHarmonicActivity(1, 0.6))
+
+
+@pytest.mark.parametrize(("convention", "offset"), [("eq30", 0.5 / 3), ("shift", 0.5)])
+def test_single_harmonic_phase_conventions(convention, offset):
+    """eq30: 1 + X cos(k psi + phi/k), as printed; shift: 1 + X cos(k (psi + phi/k)) = 1 + X cos(k psi + phi)."""
+    a = SingleHarmonicActivity(3, 0.25, 0.5, convention)
+    assert np.allclose(a.value(PSI), 1 + 0.25 * np.cos(3 * PSI + offset), rtol=0, atol=1e-15)
+    assert np.allclose(a.slope(PSI), -0.75 * np.sin(3 * PSI + offset), rtol=0, atol=1e-15)
+    (psi_lo, lo), (psi_hi, hi) = a.extremes()
+    assert (lo, hi) == (0.75, 1.25)
+    assert a.value(psi_lo) == pytest.approx(0.75, abs=1e-15) and a.value(psi_hi) == pytest.approx(1.25, abs=1e-15)
+
+
+def test_single_harmonic_rejects_an_unknown_phase_convention_and_a_huge_order():
+    with pytest.raises(InputError, match="phase_convention = 'paper' is unknown; allowed: eq30, shift"):
+        SingleHarmonicActivity(3, 0.25, 0.5, "paper")
+    with pytest.raises(InputError, match="must be <= 64"):
+        SingleHarmonicActivity(2**63 - 1, 0.25)

@@ -27,6 +27,33 @@ def test_reproduce_writes_every_figure_its_data_and_the_report(out):
     assert "This project's choice" in page and "markedly" in page
 
 
+def _section(page, number):
+    start = page.index(f"<section id='fig{number}'>")
+    return page[start:page.index("</section>", start)]
+
+
+def test_report_tables_show_numerical_zeros_as_zero_and_one_number_format(out):
+    page = (out / "report.html").read_text()
+    fig7 = _section(page, 7)
+    nominal = fig7[fig7.index("<td>nominal</td>"):]
+    nominal = nominal[:nominal.index("</tr>")]
+    cells = nominal.split("<td>")[6:]  # the harmonics 1R-8R
+    assert [c.startswith("0 (&mdash;)") for c in cells] == [False, True] * 4  # even orders are zero
+    assert "e-1" not in fig7 and "e+0" not in fig7  # plain notation for every number of the table
+    for number in (8, 9, 10):
+        section = _section(page, number)
+        assert "<table class='numbers'>" not in section and "href='#fig7'" in section
+    fig6 = _section(page, 6)
+    assert "Control points" in fig6 and "peak [N]" not in fig6
+    assert "7594 N" in _section(page, 4) and "436.0 J" in _section(page, 8)
+
+
+def test_report_reads_on_narrow_screens(out):
+    page = (out / "report.html").read_text()
+    assert "name='viewport'" in page and "@media (max-width:900px)" in page
+    assert "class='scroll'" in page and "white-space:nowrap" in page
+
+
 def test_figure_csv_holds_the_numbers_behind_it(out):
     with (out / "fig08_summary.csv").open() as handle:
         rows = {row["case"]: row for row in csv.DictReader(handle)}

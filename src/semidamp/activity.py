@@ -18,6 +18,9 @@ from scipy.optimize import brentq, minimize_scalar
 from semidamp.errors import InputError, require_finite
 
 TWO_PI = 2.0 * np.pi
+#: Highest harmonic order an activity may have (a valve cannot follow more, and the
+#: solver must resolve it).
+MAX_ORDER = 64
 
 
 class AbstractActivity(ABC):
@@ -224,27 +227,46 @@ class MultiharmonicActivity(AbstractActivity):
         return _sampled_extremes(self.value, 256 * len(self.cos))
 
 
+#: Readings of the phase of Eq. 30 (the ``activity.phase_convention`` key).
+PHASE_CONVENTIONS = ("eq30", "shift")
+
+
 @dataclass(frozen=True)
 class SingleHarmonicActivity(AbstractActivity):
-    """Single harmonic exactly as the paper writes Eq. 30.
+    """Single harmonic of Eq. 30, in one of two readings of its phase.
 
-    ``p_bar = 1 + amplitude cos(order psi + phase / order)``; ``phase`` (phi_X) in rad.
-    The paper divides phi_X by the order, so phi_X / k is the phase relative to the
-    piston motion; this is kept as written.
+    ``convention="eq30"`` (the default) is the equation exactly as printed,
+    ``p_bar = 1 + amplitude cos(order psi + phase / order)``; ``convention="shift"`` is
+    ``p_bar = 1 + amplitude cos(order (psi + phase / order)) = 1 + amplitude cos(order psi + phase)``,
+    the reading that fits the paper's text ("phi_X / k is the actual relative phase angle")
+    and its Fig. 13, where a sweep of phi_X over [0, 2 pi) closes every loop. ``phase``
+    (phi_X) is in rad.
     """
 
     order: int
     amplitude: float
     phase: float = 0.0
+    convention: str = "eq30"
 
     def __post_init__(self) -> None:
         if isinstance(self.order, bool) or not isinstance(self.order, int | np.integer) or self.order < 1:
             raise InputError(f"activity.order must be an integer >= 1, got {self.order!r}.")
+        if self.order > MAX_ORDER:
+            raise InputError(f"activity.order = {self.order} is not allowed: it must be <= {MAX_ORDER}.")
         require_finite("activity.amplitude", self.amplitude)
         require_finite("activity.phase_deg", self.phase, "rad")
+        if self.convention not in PHASE_CONVENTIONS:
+            raise InputError(
+                f"activity.phase_convention = {self.convention!r} is unknown; allowed: {', '.join(PHASE_CONVENTIONS)}."
+            )
+
+    @property
+    def offset(self) -> float:
+        """The angle added to ``order psi``: phi_X / k (``eq30``) or phi_X (``shift``), rad."""
+        return self.phase / self.order if self.convention == "eq30" else self.phase
 
     def _angle(self, psi):
-        return self.order * np.asarray(psi, dtype=float) + self.phase / self.order
+        return self.order * np.asarray(psi, dtype=float) + self.offset
 
     def value(self, psi):
         return 1.0 + self.amplitude * np.cos(self._angle(psi))
@@ -256,8 +278,8 @@ class SingleHarmonicActivity(AbstractActivity):
         a = abs(self.amplitude)
         # cos(angle) = -1 at angle = pi (amplitude > 0) or 0 (amplitude < 0).
         lo_angle = np.pi if self.amplitude >= 0 else 0.0
-        psi_lo = ((lo_angle - self.phase / self.order) / self.order) % TWO_PI
-        psi_hi = ((lo_angle + np.pi - self.phase / self.order) / self.order) % TWO_PI
+        psi_lo = ((lo_angle - self.offset) / self.order) % TWO_PI
+        psi_hi = ((lo_angle + np.pi - self.offset) / self.order) % TWO_PI
         return (float(psi_lo), 1.0 - a), (float(psi_hi), 1.0 + a)
 
 

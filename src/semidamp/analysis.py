@@ -22,6 +22,10 @@ from semidamp.solution import PeriodicSolution
 
 TWO_PI = 2.0 * np.pi
 _NODES, _WEIGHTS = np.polynomial.legendre.leggauss(12)
+#: A harmonic is numerically zero below ZERO_FACTOR x rtol x peak force (see Summary.zero_level):
+#: cycle integrals of the solvers are accurate to about rtol of the peak force, so a
+#: hundred times that is safely above their noise and far below anything physical.
+ZERO_FACTOR = 100.0
 
 
 @dataclass(frozen=True)
@@ -114,6 +118,15 @@ class Summary:
     flow_balance_residual: float
     harmonics: Harmonics
     solver: Any
+
+    @property
+    def zero_level(self) -> float:
+        """Below this amplitude (N) a harmonic is zero to the solver's accuracy: ZERO_FACTOR
+        times the integrator's tolerance times the peak force (1e-9 of it when the tolerance is
+        not known). Tables and plots show such a harmonic as 0, with no phase."""
+        rtol = getattr(self.solver, "rtol", float("nan"))
+        factor = ZERO_FACTOR * rtol if np.isfinite(rtol) else 1e-9
+        return float(factor * self.peak_force)
 
     def to_dict(self) -> dict[str, Any]:
         return {

@@ -14,11 +14,12 @@ import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from semidamp.activity import (
+    MAX_ORDER,
     AbstractActivity,
     ConstantActivity,
     MultiharmonicActivity,
@@ -26,7 +27,7 @@ from semidamp.activity import (
     SaturatedActivity,
     SingleHarmonicActivity,
 )
-from semidamp.errors import InputError, suggest
+from semidamp.errors import InputError, shown, suggest
 from semidamp.excitation import AbstractExcitation, HarmonicMotion, MultiharmonicMotion, SampledMotion
 from semidamp.models import AbstractDamperModel, IncompressibleDamper, SingleStateDamper
 from semidamp.params import DamperGeometry, Fluid
@@ -46,80 +47,102 @@ from semidamp.valve import ActiveValve
 NUMBER = (int, float)
 LIST = list
 
-#: Every key a case file may hold: table -> key -> (type, default, unit).
-SCHEMA: dict[str, dict[str, tuple[Any, Any, str]]] = {
+
+class Key(NamedTuple):
+    """One case-file key: its type, default, unit and the physical range it must lie in.
+
+    ``low``/``high`` bound a number, or every number of a list (None: unbounded); they
+    are the envelope of hydraulic dampers this tool is made for, wide enough for any real
+    device and narrow enough that the numerics stay meaningful (a 1e-300 m opening or a
+    1e300 1/Pa compressibility is a typo, not a damper).
+    """
+
+    type: Any
+    default: Any
+    unit: str = ""
+    low: float | None = None
+    high: float | None = None
+
+
+#: The smallest nonzero compressibility (a bulk modulus of 1 TPa); 0 is the incompressible model.
+MIN_COMPRESSIBILITY = 1e-12
+
+#: Every key a case file may hold: table -> key -> Key.
+SCHEMA: dict[str, dict[str, Key]] = {
     "damper": {
-        "piston_area": (NUMBER, 0.0035, "m^2"),
-        "chamber_volume": (NUMBER, 3.0e-4, "m^3"),
-        "volume_ratio": (NUMBER, 1.0, ""),
+        "piston_area": Key(NUMBER, 0.0035, "m^2", 1e-6, 1.0),
+        "chamber_volume": Key(NUMBER, 3.0e-4, "m^3", 1e-8, 1.0),
+        "volume_ratio": Key(NUMBER, 1.0, "", 0.01, 100.0),
     },
     "fluid": {
-        "compressibility": (NUMBER, 1.39e-9, "1/Pa"),
-        "bulk_modulus": (NUMBER, None, "Pa"),
-        "density": (NUMBER, 820.0, "kg/m^3"),
-        "viscosity": (NUMBER, 0.03, "Pa s"),
+        # 0 selects the incompressible model; otherwise a bulk modulus of 1 MPa to 1 TPa
+        "compressibility": Key(NUMBER, 1.39e-9, "1/Pa", 0.0, 1e-6),
+        "bulk_modulus": Key(NUMBER, None, "Pa", 1e6, 1e12),
+        "density": Key(NUMBER, 820.0, "kg/m^3", 1.0, 2e4),
+        "viscosity": Key(NUMBER, 0.03, "Pa s", 1e-6, 1e3),
     },
     "valve": {
-        "kind": (str, "slot", ""),
-        "discharge_coefficient": (NUMBER, 0.65, ""),
-        "width": (NUMBER, 0.005, "m"),
-        "opening": (NUMBER, 0.0019, "m"),
-        "diameter": (NUMBER, 0.0035, "m"),
-        "length": (NUMBER, 0.001, "m"),
-        "laminar": (bool, False, ""),
-        "control_table": (LIST, None, ""),
-        "pseudosection_table": (LIST, None, "m^3/(s Pa^0.5)"),
-        "control": (NUMBER, 1.0, ""),
-        "u_min": (NUMBER, None, ""),
-        "u_max": (NUMBER, None, ""),
-        "coefficient": (NUMBER, None, "Pa (s/m^3)^alpha"),
-        "exponent": (NUMBER, 2.0, ""),
-        "coefficients": (LIST, None, ""),
-        "exponents": (LIST, None, ""),
+        "kind": Key(str, "slot"),
+        "discharge_coefficient": Key(NUMBER, 0.65, "", 0.01, 1.0),
+        "width": Key(NUMBER, 0.005, "m", 1e-5, 1.0),
+        "opening": Key(NUMBER, 0.0019, "m", 1e-6, 0.1),
+        "diameter": Key(NUMBER, 0.0035, "m", 1e-5, 0.5),
+        "length": Key(NUMBER, 0.001, "m", 1e-6, 1.0),
+        "laminar": Key(bool, False),
+        "control_table": Key(LIST, None, "", -1e6, 1e6),
+        "pseudosection_table": Key(LIST, None, "m^3/(s Pa^0.5)", 0.0, 1.0),
+        "control": Key(NUMBER, 1.0, "", -1e6, 1e6),
+        "u_min": Key(NUMBER, None, "", -1e6, 1e6),
+        "u_max": Key(NUMBER, None, "", -1e6, 1e6),
+        "coefficient": Key(NUMBER, None, "Pa (s/m^3)^alpha", 1e-3, 1e25),
+        "exponent": Key(NUMBER, 2.0, "", 0.0, 3.0),
+        "coefficients": Key(LIST, None, "", 0.0, 1e25),
+        "exponents": Key(LIST, None, "", 0.0, 3.0),
     },
     "relief": {
-        "max_area": (NUMBER, None, "m^2"),
-        "crack_pressure": (NUMBER, None, "Pa"),
-        "full_open_pressure": (NUMBER, None, "Pa"),
-        "discharge_coefficient": (NUMBER, 0.65, ""),
+        "max_area": Key(NUMBER, None, "m^2", 1e-9, 1.0),
+        "crack_pressure": Key(NUMBER, None, "Pa", 1e3, 1e9),
+        "full_open_pressure": Key(NUMBER, None, "Pa", 1e3, 1e9),
+        "discharge_coefficient": Key(NUMBER, 0.65, "", 0.01, 1.0),
     },
     "excitation": {
-        "kind": (str, "harmonic", ""),
-        "amplitude": (NUMBER, 0.01, "m"),
-        "frequency": (NUMBER, 3.0, "Hz"),
-        "cos": (LIST, None, "m"),
-        "sin": (LIST, None, "m"),
-        "mean": (NUMBER, 0.0, "m"),
-        "file": (str, None, ""),
+        "kind": Key(str, "harmonic"),
+        "amplitude": Key(NUMBER, 0.01, "m", 1e-6, 10.0),
+        "frequency": Key(NUMBER, 3.0, "Hz", 1e-3, 1e4),
+        "cos": Key(LIST, None, "m", -10.0, 10.0),
+        "sin": Key(LIST, None, "m", -10.0, 10.0),
+        "mean": Key(NUMBER, 0.0, "m", -10.0, 10.0),
+        "file": Key(str, None),
     },
     "activity": {
-        "kind": (str, "constant", ""),
-        "parameter": (str, None, ""),
-        "azimuth_deg": (LIST, None, "deg"),
-        "perturbation": (LIST, None, ""),
-        "order": (int, None, ""),
-        "amplitude": ((int, float, list), None, ""),
-        "phase_deg": ((int, float, list), 0.0, "deg"),
-        "cos": (LIST, None, ""),
-        "sin": (LIST, None, ""),
-        "form": (str, "normalized", ""),
-        "mean": (NUMBER, None, ""),
-        "saturate": (bool, False, ""),
-        "minimum": (NUMBER, None, ""),
-        "maximum": (NUMBER, None, ""),
+        "kind": Key(str, "constant"),
+        "parameter": Key(str, None),
+        "azimuth_deg": Key(LIST, None, "deg", 0.0, 360.0),
+        "perturbation": Key(LIST, None, "", -100.0, 100.0),
+        "order": Key(int, None, "", 1, MAX_ORDER),
+        "amplitude": Key((int, float, list), None, "", -100.0, 100.0),
+        "phase_deg": Key((int, float, list), 0.0, "deg", -1e4, 1e4),
+        "phase_convention": Key(str, "eq30"),
+        "cos": Key(LIST, None, "", -100.0, 100.0),
+        "sin": Key(LIST, None, "", -100.0, 100.0),
+        "form": Key(str, "normalized"),
+        "mean": Key(NUMBER, None, "", -1e6, 1e6),
+        "saturate": Key(bool, False),
+        "minimum": Key(NUMBER, None, "", -100.0, 100.0),
+        "maximum": Key(NUMBER, None, "", -100.0, 100.0),
     },
     "solver": {
-        "method": (str, "auto", ""),
-        "rtol": (NUMBER, 1e-10, ""),
-        "tolerance": (NUMBER, 1e-10, ""),
-        "integrator": (str, "auto", ""),
-        "max_iterations": (int, 30, ""),
-        "max_periods": (int, 200, ""),
-        "start": (str, "quasi-static", ""),
+        "method": Key(str, "auto"),
+        "rtol": Key(NUMBER, 1e-10, "", 1e-13, 1e-2),
+        "tolerance": Key(NUMBER, 1e-10, "", 1e-13, 1e-2),
+        "integrator": Key(str, "auto"),
+        "max_iterations": Key(int, 30, "", 1, 1000),
+        "max_periods": Key(int, 200, "", 1, 100000),
+        "start": Key(str, "quasi-static"),
     },
     "output": {
-        "harmonics": (int, 8, ""),
-        "points": (int, 361, ""),
+        "harmonics": Key(int, 8, "", 0, MAX_ORDER),
+        "points": Key(int, 361, "", 3, 100001),
     },
 }
 
@@ -133,7 +156,7 @@ VALVE_KINDS = {
 ACTIVITY_KINDS = {
     "constant": {"parameter"},
     "piecewise": {"parameter", "azimuth_deg", "perturbation"},
-    "harmonic": {"parameter", "order", "amplitude", "phase_deg"},
+    "harmonic": {"parameter", "order", "amplitude", "phase_deg", "phase_convention"},
     "multiharmonic": {"parameter", "cos", "sin", "amplitude", "phase_deg", "form", "mean"},
 }
 ACTIVITY_COMMON = {"kind", "saturate", "minimum", "maximum"}
@@ -154,17 +177,41 @@ def _type_name(kind: Any) -> str:
     return names.get(kind, kind.__name__)
 
 
-def _check_type(key: str, value: Any, kind: Any) -> None:
-    kinds = kind if isinstance(kind, tuple) else (kind,)
+def _number(value: Any) -> float | None:
+    """The value as a finite float, or None when it is not one (an int too large for a
+    float, 10**400, is not one either)."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return None
+    try:
+        number = float(value)
+    except OverflowError:
+        return None
+    return number if math.isfinite(number) else None
+
+
+def _range_text(spec: Key) -> str:
+    unit = f" {spec.unit}" if spec.unit else ""
+    return f"[{spec.low:g}, {spec.high:g}]{unit}"
+
+
+def _check_value(key: str, value: Any, spec: Key) -> None:
+    """Raise an InputError naming ``key`` unless ``value`` has the key's type and lies in its range."""
+    kinds = spec.type if isinstance(spec.type, tuple) else (spec.type,)
     ok = isinstance(value, kinds) and not (isinstance(value, bool) and bool not in kinds)
-    if ok and isinstance(value, float) and not math.isfinite(value):
-        raise InputError(f"{key} = {value!r} must be finite.")
-    if ok and isinstance(value, list) and kind is not str:
-        for i, item in enumerate(value):
-            if isinstance(item, bool) or not isinstance(item, int | float) or not math.isfinite(item):
-                raise InputError(f"{key}[{i}] = {item!r} must be a finite number.")
     if not ok:
-        raise InputError(f"{key} must be {_type_name(kind)}, got {value!r}.")
+        raise InputError(f"{key} must be {_type_name(spec.type)}, got {shown(value)}.")
+    items = value if isinstance(value, list) else [value]
+    if isinstance(value, str) or bool in kinds:
+        return
+    for i, item in enumerate(items):
+        name = f"{key}[{i}]" if isinstance(value, list) else key
+        number = _number(item)
+        if number is None:
+            unit = f" (in {spec.unit})" if spec.unit else ""
+            raise InputError(f"{name} = {shown(item)} must be a finite number{unit}.")
+        if spec.low is not None and not (spec.low <= number <= spec.high):
+            raise InputError(f"{name} = {number:g}{f' {spec.unit}' if spec.unit else ''} is outside the allowed "
+                             f"range {_range_text(spec)}.")
 
 
 def validate_mapping(mapping: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
@@ -185,7 +232,7 @@ def validate_mapping(mapping: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
                 raise InputError(
                     f"unknown key {table}.{key}{suggest(key, keys)}; allowed in [{table}]: {', '.join(keys)}."
                 )
-            _check_type(f"{table}.{key}", value, keys[key][0])
+            _check_value(f"{table}.{key}", value, keys[key])
         checked[table] = copy.deepcopy(dict(content))
     return checked
 
@@ -222,6 +269,11 @@ def build_fluid(spec) -> Fluid:
         beta = 1.0 / modulus
     else:
         beta = _get(spec, "fluid", "compressibility")
+        if 0.0 < beta < MIN_COMPRESSIBILITY:
+            raise InputError(
+                f"fluid.compressibility = {beta:g} 1/Pa is not allowed: it must be 0 (the incompressible model) "
+                f"or in [{MIN_COMPRESSIBILITY:g}, {SCHEMA['fluid']['compressibility'].high:g}] 1/Pa."
+            )
     return Fluid(beta, _get(spec, "fluid", "density"), _get(spec, "fluid", "viscosity"))
 
 
@@ -281,7 +333,8 @@ def build_activity(spec) -> AbstractActivity:
         phase = table.get("phase_deg", 0.0)
         if isinstance(amplitude, list) or isinstance(phase, list):
             raise InputError("activity.kind = 'harmonic' takes one activity.amplitude and one activity.phase_deg.")
-        activity = SingleHarmonicActivity(need("order"), float(amplitude), math.radians(phase))
+        activity = SingleHarmonicActivity(need("order"), float(amplitude), math.radians(phase),
+                                          table.get("phase_convention", "eq30"))
     else:
         form = table.get("form", "normalized")
         if form not in MULTIHARMONIC_FORMS:

@@ -49,11 +49,20 @@ def require_nonnegative(name: str, value: float, unit: str) -> float:
 def require_finite(name: str, value: float, unit: str = "") -> float:
     """Check that ``value`` is a real, finite number and return it as float."""
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise InputError(f"{name} must be a number{_in(unit)}, got {value!r}.")
-    value = float(value)
+        raise InputError(f"{name} must be a number{_in(unit)}, got {shown(value)}.")
+    try:
+        value = float(value)
+    except OverflowError:
+        raise InputError(f"{name} must be finite{_in(unit)}, got {shown(value)}.") from None
     if value != value or value in (float("inf"), float("-inf")):
         raise InputError(f"{name} must be finite{_in(unit)}, got {value!r}.")
     return value
+
+
+def shown(value: object) -> str:
+    """``repr(value)``, shortened for an integer too long to read (10**400)."""
+    text = repr(value)
+    return text if len(text) <= 40 else f"{text[:12]}... ({len(text)} characters)"
 
 
 def _in(unit: str) -> str:

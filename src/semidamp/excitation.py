@@ -161,6 +161,11 @@ class SampledMotion(AbstractExcitation):
                 rows = list(csv.reader(row for row in handle if not row.lstrip().startswith("#")))
         except OSError as exc:
             raise InputError(f"cannot read excitation file '{path}': {exc.strerror}.") from None
+        except UnicodeDecodeError as exc:
+            raise InputError(f"excitation file '{path}' is not UTF-8 text (byte {exc.start}): save it as a plain "
+                             "CSV file.") from None
+        except csv.Error as exc:
+            raise InputError(f"excitation file '{path}' is not a readable CSV file: {exc}.") from None
         if not rows:
             raise InputError(f"excitation file '{path}' is empty.")
         header = [h.strip().lower() for h in rows[0]]

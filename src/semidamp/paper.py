@@ -18,6 +18,7 @@ import numpy as np
 from semidamp.analysis import loop_area
 from semidamp.api import Result, solve_many
 from semidamp.cases import load_case
+from semidamp.text import number, quantities, quantity
 
 BETA0 = 1.39e-9
 TABLE1 = {"kind": "piecewise", "azimuth_deg": [0, 45, 75, 105, 135, 360],
@@ -43,22 +44,33 @@ def orifice(diameter: float, beta: float) -> dict:
     return {"valve": {"kind": "orifice", "diameter": diameter}, "fluid": {"compressibility": beta}}
 
 
-def harmonic(order: int, phase_deg: float, amplitude: float = AMPLITUDE) -> dict:
-    return {"activity": {"kind": "harmonic", "order": order, "amplitude": amplitude, "phase_deg": phase_deg}}
+def harmonic(order: int, phase_deg: float, amplitude: float = AMPLITUDE, convention: str = "eq30") -> dict:
+    return {"activity": {"kind": "harmonic", "order": order, "amplitude": amplitude, "phase_deg": phase_deg,
+                         "phase_convention": convention}}
+
+
+def sweep_key(convention: str, phi: float) -> str:
+    return f"{convention}-3R-{phi:g}"
 
 
 def all_cases() -> dict[str, dict]:
-    """Every case the figures need, by a readable key."""
+    """Every case the figures need, by a readable key.
+
+    Phases are never wrapped into [0, 360): Eq. 30 as printed divides phi_X by k, so
+    phi_X = -20 deg and 340 deg are different activities, and the neighbours of phi_X = 0
+    in Figs. 11-12 must be -20 and +20 deg.
+    """
     cases = {f"fig4-beta{k}": orifice(FIG4_DIAMETER, k * BETA0) for k in (1, 10, 50)}
     cases.update({f"fig5-d{d * 1e3:.1f}mm": orifice(d, FIG5_BETA) for d in FIG5_DIAMETERS})
     cases["nominal"] = {}
     cases["perturbed"] = {"activity": TABLE1}
     for k in ORDERS:
         for phi in PHASES_DEG:
-            for shift in (0.0, DELTA_PHASE_DEG, -DELTA_PHASE_DEG):
-                cases[f"eq30-{k}R-{(phi + shift) % 360:.0f}"] = harmonic(k, (phi + shift) % 360)
-    for phi in SWEEP_PHASES_DEG:
-        cases.setdefault(f"eq30-3R-{phi:.0f}", harmonic(3, phi))
+            for key, phase in zip(_grid_keys(k, phi), _grid_phases(phi), strict=True):
+                cases[key] = harmonic(k, phase)
+    for convention in ("shift", "eq30"):
+        for phi in SWEEP_PHASES_DEG:
+            cases.setdefault(sweep_key(convention, phi), harmonic(3, phi, convention=convention))
     return cases
 
 
@@ -110,10 +122,6 @@ def _increasing(values) -> bool:
     return all(a < b for a, b in zip(values[:-1], values[1:], strict=True))
 
 
-def _fmt(values, unit="", digits=4) -> str:
-    return ", ".join(f"{v:.{digits}g}{unit}" for v in values)
-
-
 def figure4(r: dict[str, Result]) -> FigureData:
     keys = ["fig4-beta1", "fig4-beta10", "fig4-beta50"]
     peaks = [r[k].peak_force for k in keys]
@@ -125,12 +133,12 @@ def figure4(r: dict[str, Result]) -> FigureData:
         f"orifice d_o = {FIG4_DIAMETER * 1e3:.1f} mm, beta in {{beta0, 10 beta0, 50 beta0}} "
         f"(beta0 = {BETA0:g} 1/Pa), other parameters Table 2, y_P = 0.01 sin(psi) m at 3 Hz",
         f"The paper gives no orifice diameter: d_o = {FIG4_DIAMETER * 1e3:.1f} mm, whose area "
-        f"({np.pi * FIG4_DIAMETER**2 / 4 * 1e6:.2f} mm^2) is close to the reference slot's 9.50 mm^2.",
+        f"({quantity(np.pi * FIG4_DIAMETER**2 / 4 * 1e6, 'mm^2')}) is close to the reference slot's 9.500 mm^2.",
         {k: r[k] for k in keys},
         [Statement("more compressibility gives a lower peak force", _decreasing(peaks),
-                   f"peak force a, b, c = {_fmt(peaks, ' N')}"),
+                   f"peak force a, b, c = {quantities(peaks, 'N')}"),
          Statement("more compressibility gives a larger force-velocity loop (more hysteresis)", _increasing(hyst),
-                   f"loop area / (F_max v_max) a, b, c = {_fmt(hyst)}")],
+                   f"loop area / (F_max v_max) a, b, c = {quantities(hyst)}")],
     )
 
 
@@ -147,9 +155,9 @@ def figure5(r: dict[str, Result]) -> FigureData:
         "value of Fig. 4, where the hysteresis is visible but not dominant.",
         {k: r[k] for k in keys},
         [Statement("a smaller orifice gives higher forces", _increasing(peaks),
-                   f"peak force for d_o = 4.0, 3.5, 3.0 mm: {_fmt(peaks, ' N')}"),
+                   f"peak force for d_o = 4.0, 3.5, 3.0 mm: {quantities(peaks, 'N')}"),
          Statement("a smaller orifice gives more hysteresis", _increasing(hyst),
-                   f"loop area / (F_max v_max) for d_o = 4.0, 3.5, 3.0 mm: {_fmt(hyst)}")],
+                   f"loop area / (F_max v_max) for d_o = 4.0, 3.5, 3.0 mm: {quantities(hyst)}")],
     )
 
 
@@ -157,18 +165,26 @@ def figure6(r: dict[str, Result]) -> FigureData:
     return FigureData(
         6, "The valve activity of Table 1",
         "The opening x_V(psi) of the piecewise zero-slope cubic activity (Eqs. 22-25, 29) through the "
-        "control points of Table 1 (A-D at 45, 75, 105, 135 deg).",
+        "control points of Table 1 (A-D at 45, 75, 105, 135 deg). An input signal: its table lists the "
+        "control points, not forces.",
         "x_V,0 = 1.9 mm, perturbation 0, 0, -75 %, -75 %, 0, 0 at 0, 45, 75, 105, 135, 360 deg",
         results={"perturbed": r["perturbed"]},
+        extra={"table": "activity"},
     )
+
+
+#: Figs. 7-10 show the same two cases: their numbers are tabulated once, with Fig. 7.
+SHARED_TABLE = {8: 7, 9: 7, 10: 7}
 
 
 def figure7(r: dict[str, Result]) -> FigureData:
     nominal, perturbed = r["nominal"], r["perturbed"]
     return FigureData(
         7, "Force, velocity and valve opening over the azimuth",
-        "F_D(psi) in newtons with the piston velocity and the valve opening scaled onto the force axis; "
-        "nominal passive regime dashed, Table 1 perturbation solid.",
+        "F_D(psi) in newtons, nominal passive regime dashed and Table 1 perturbation solid; the piston "
+        "velocity and the valve opening are drawn on the force axis, each multiplied by the factor its "
+        "legend entry states (the velocity is the same in both cases and drawn once). The table holds the "
+        "numbers of both cases, also for Figs. 8-10.",
         "Table 2 slot valve; activity of Table 1",
         results={"nominal": nominal, "perturbed": perturbed},
     )
@@ -178,19 +194,22 @@ def figure8(r: dict[str, Result]) -> FigureData:
     w0, w1 = r["nominal"].work_per_cycle, r["perturbed"].work_per_cycle
     return FigureData(
         8, "Force-displacement and force-velocity loops, nominal vs perturbed",
-        "The loops of Fig. 7; the force-displacement loop's area is the work per cycle W_PC.",
+        "The loops of Fig. 7; the force-displacement loop's area is the work per cycle W_PC, written on the plot.",
         "Table 2 slot valve; activity of Table 1",
         results={"nominal": r["nominal"], "perturbed": r["perturbed"]},
         statements=[Statement("the Table 1 perturbation increases W_PC", w1 > w0,
-                              f"W_PC nominal {w0:.5g} J, perturbed {w1:.5g} J ({(w1 / w0 - 1) * 100:+.1f} %)")],
+                              f"W_PC nominal {quantity(w0, 'J')}, perturbed {quantity(w1, 'J')} "
+                              f"({'+' if w1 > w0 else ''}{number((w1 / w0 - 1) * 100)} %)")],
     )
 
 
 def figure9(r: dict[str, Result]) -> FigureData:
     return FigureData(
         9, "Flow balance and pressure difference",
-        "Q_beta, Q_V and Q_P over the azimuth (top) and dp (bottom); nominal dashed, perturbed solid. "
-        "Q_P = Q_beta + Q_V holds at every azimuth.",
+        "Q_beta, Q_V and Q_P over the azimuth (top) and dp (bottom); nominal dashed, perturbed solid; the "
+        "control points A-D of Table 1 are marked. semidamp writes the balance as Q_P = Q_beta + Q_V with "
+        "Q_P = A_P dy_P/dt the flow the piston displaces; the paper writes Q_beta + Q_V + Q_P = 0, the same "
+        "balance with Q_P counted as a flow into the chamber (the opposite sign).",
         "Table 2 slot valve; activity of Table 1",
         results={"nominal": r["nominal"], "perturbed": r["perturbed"]},
     )
@@ -202,25 +221,40 @@ def figure10(r: dict[str, Result]) -> FigureData:
     grow2 = (h1.amplitude[2] - h0.amplitude[2]) / peak
     shrink3 = h1.amplitude[3] < h0.amplitude[3]
     turn3 = abs((h1.phase_deg[3] - h0.phase_deg[3] + 180) % 360 - 180)
+    a2_nominal = shown_amplitude(r["nominal"], 2)
     return FigureData(
         10, "Argand diagram of the force harmonics, nominal vs perturbed",
-        "Cosine (x) and sine (y) components of the force harmonics 1R-8R in newtons.",
+        "Cosine (x) and sine (y) components of the force harmonics 1R-8R in newtons. Harmonics that are "
+        "zero to the solver's accuracy (the passive case's even orders, by its half-wave symmetry) are "
+        "neither drawn nor labelled.",
         "Table 2 slot valve; activity of Table 1",
         results={"nominal": r["nominal"], "perturbed": r["perturbed"]},
         statements=[
-            Statement("the perturbation markedly increases 2R", grow2 >= MARKEDLY,
-                      f"2R amplitude {h0.amplitude[2]:.4g} N -> {h1.amplitude[2]:.4g} N, a rise of "
-                      f"{grow2 * 100:.2f} % of the peak force (markedly: >= {MARKEDLY * 100:.0f} %)"),
+            Statement("the perturbation markedly increases 2R", bool(grow2 >= MARKEDLY),
+                      f"2R amplitude {a2_nominal} -> {quantity(h1.amplitude[2], 'N')}, a rise of "
+                      f"{number(grow2 * 100)} % of the peak force (markedly: >= {MARKEDLY * 100:.0f} %)"),
             Statement("the perturbation reduces 3R and changes its phase",
                       bool(shrink3 and turn3 >= PHASE_CHANGE_DEG),
-                      f"3R amplitude {h0.amplitude[3]:.4g} N -> {h1.amplitude[3]:.4g} N, phase "
-                      f"{h0.phase_deg[3]:.1f} -> {h1.phase_deg[3]:.1f} deg (a change: >= {PHASE_CHANGE_DEG:.0f} deg)"),
+                      f"3R amplitude {quantity(h0.amplitude[3], 'N')} -> {quantity(h1.amplitude[3], 'N')}, phase "
+                      f"{quantity(h0.phase_deg[3], 'deg')} -> {quantity(h1.phase_deg[3], 'deg')} "
+                      f"(a change: >= {PHASE_CHANGE_DEG:.0f} deg)"),
         ],
     )
 
 
-def _grid_keys(k, phi):
-    return [f"eq30-{k}R-{(phi + s) % 360:.0f}" for s in (0.0, DELTA_PHASE_DEG, -DELTA_PHASE_DEG)]
+def shown_amplitude(result: Result, order: int) -> str:
+    """A harmonic amplitude as the report shows it: 0 when below the solution's numerical zero."""
+    amplitude = result.harmonics.amplitude[order]
+    return "0 N" if amplitude <= result.summary.zero_level else quantity(amplitude, "N")
+
+
+def _grid_phases(phi: float) -> list[float]:
+    """phi_X, phi_X + 20 deg, phi_X - 20 deg, not wrapped (see :func:`all_cases`)."""
+    return [phi, phi + DELTA_PHASE_DEG, phi - DELTA_PHASE_DEG]
+
+
+def _grid_keys(k: int, phi: float) -> list[str]:
+    return [f"eq30-{k}R-{phase:g}" for phase in _grid_phases(phi)]
 
 
 def figures11_12(r: dict[str, Result]) -> list[FigureData]:
@@ -231,59 +265,84 @@ def figures11_12(r: dict[str, Result]) -> list[FigureData]:
     dpeak = {key: res.peak_force / ref.peak_force - 1 for key, res in main.items()}
     raise_w = [f"{k}R/{phi:.0f} deg" for (k, phi), v in dw.items() if v > 0]
     lower_w = [f"{k}R/{phi:.0f} deg" for (k, phi), v in dw.items() if v < 0]
-    raise_peak = [f"{k}R/{phi:.0f} deg ({v * 100:+.0f} %)" for (k, phi), v in dpeak.items() if v > 0]
+    raise_peak = [f"{k}R/{phi:.0f} deg ({number(v * 100)} %)" for (k, phi), v in dpeak.items() if v > 0]
     results = {key: r[key] for keys in cells.values() for key in keys} | {"nominal": ref}
     settings = (f"Eq. 30 with X_V = {AMPLITUDE}, orders k in {{1, 2, 3}} (columns), phi_X in {{0, 90, 180, 270}} deg "
-                f"(rows), each with phi_X +/- {DELTA_PHASE_DEG:.0f} deg; reference: the passive Table 2 damper")
-    choices = ("Eq. 30 is used exactly as the paper writes it, x_V = x_V,mean [1 + X_V cos(k psi + phi_X / k)]; "
-               "all panels are scaled by the passive case's maximum force and velocity (or displacement).")
+                f"(rows), each with phi_X +/- {DELTA_PHASE_DEG:.0f} deg (at phi_X = 0: -20 and +20 deg, not 340); "
+                "reference: the passive Table 2 damper")
+    choices = ("Reading of Eq. 30: as printed (phase_convention = \"eq30\"), x_V = x_V,mean [1 + X_V cos(k psi + "
+               "phi_X / k)]; the other reading, cos(k psi + phi_X), is used in Fig. 13. All panels are scaled by the "
+               "passive case's maximum force and velocity (or displacement).")
     statements = [
         Statement("some (order, phase) pairs raise W_PC and some lower it", bool(raise_w and lower_w),
-                  f"W_PC above the passive {ref.work_per_cycle:.4g} J for {', '.join(raise_w) or 'none'}; "
+                  f"W_PC above the passive {quantity(ref.work_per_cycle, 'J')} for {', '.join(raise_w) or 'none'}; "
                   f"below for {', '.join(lower_w) or 'none'}"),
         Statement("some (order, phase) pairs raise the peak force", bool(raise_peak),
-                  f"peak above the passive {ref.peak_force:.5g} N for {', '.join(raise_peak) or 'none'}"),
+                  f"peak above the passive {quantity(ref.peak_force, 'N')} for {', '.join(raise_peak) or 'none'}"),
     ]
+    legend = ("thick solid the main phase, dotted phi_X + 20 deg, dashed phi_X - 20 deg, thin grey the passive "
+              "reference (the key is in the figure)")
     fig11 = FigureData(11, "Force-velocity grid of harmonic activity",
-                       "Force-velocity loops: columns kR, rows phi_X; thick solid the main phase, dotted "
-                       "phi_X + 20 deg, dashed phi_X - 20 deg, thin the passive reference.",
+                       f"Force-velocity loops: columns kR, rows phi_X; {legend}.",
                        settings, choices, results, statements, {"cells": cells})
     fig12 = FigureData(12, "Force-displacement grid of harmonic activity",
-                       "Force-displacement loops of the same cases; the enclosed area is W_PC.",
+                       f"Force-displacement loops of the same cases ({legend}); the enclosed area is W_PC.",
                        settings, choices, results, [], {"cells": cells})
     return [fig11, fig12]
 
 
-def figure13(r: dict[str, Result]) -> FigureData:
-    keys = [f"eq30-3R-{phi:.0f}" for phi in SWEEP_PHASES_DEG]
-    cos = np.array([r[k].harmonics.cos[:9] for k in keys])
-    sin = np.array([r[k].harmonics.sin[:9] for k in keys])
-    points = cos + 1j * sin
+def argand_loop_sizes(results: list[Result]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(points [case, order], loop diameters, mean amplitudes) of harmonics 0-8 over a sweep.
+
+    A loop's diameter is the largest distance between two of its points.
+    """
+    points = np.array([r.harmonics.cos[:9] + 1j * r.harmonics.sin[:9] for r in results])
     diameter = np.array([np.max(np.abs(points[:, n, None] - points[None, :, n])) for n in range(9)])
-    mean_amplitude = np.mean(np.abs(points), axis=0)
-    largest = sorted(range(2, 9), key=lambda n: -diameter[n])[:2]
-    one_r = diameter[1] / mean_amplitude[1]
-    sizes = ", ".join(f"{n}R {diameter[n]:.4g} N" for n in range(1, 9))
+    return points, diameter, np.mean(np.abs(points), axis=0)
+
+
+def figure13(r: dict[str, Result]) -> FigureData:
+    readings = {"shift": r"as the paper describes it, $\cos(k\psi + \phi_X)$",
+                "eq30": r"Eq. 30 as printed, $\cos(k\psi + \phi_X / k)$"}
+    plain = {"shift": "as the paper describes it, cos(k psi + phi_X)",
+             "eq30": "Eq. 30 as printed, cos(k psi + phi_X / k)"}
+    results: dict[str, Result] = {}
+    extra: dict[str, Any] = {"readings": readings}
+    statements = []
+    for convention, label in plain.items():
+        keys = [sweep_key(convention, phi) for phi in SWEEP_PHASES_DEG]
+        sweep = [r[k] for k in keys]
+        results.update(zip(keys, sweep, strict=True))
+        points, diameter, mean_amplitude = argand_loop_sizes(sweep)
+        largest = sorted(range(2, 9), key=lambda n: -diameter[n])[:2]
+        one_r = diameter[1] / mean_amplitude[1]
+        sizes = ", ".join(f"{n}R {quantity(diameter[n], 'N')}" for n in range(1, 9))
+        extra[convention] = {"keys": keys, "points": points, "diameter": diameter}
+        statements += [
+            Statement(f"over the 3R phase sweep the 2R and 4R loops are the largest ({label})",
+                      sorted(largest) == [2, 4],
+                      f"loop diameters (largest distance between two points): {sizes}; "
+                      f"the two largest of 2R-8R: {', '.join(f'{n}R' for n in largest)}"),
+            Statement(f"1R barely varies ({label})", bool(one_r <= BARELY),
+                      f"1R loop diameter {quantity(diameter[1], 'N')} = {number(one_r * 100)} % of its mean "
+                      f"amplitude {quantity(mean_amplitude[1], 'N')} (barely: <= {BARELY * 100:.0f} %)"),
+        ]
     return FigureData(
         13, "Argand loops of the force harmonics over the 3R phase",
-        "Each closed loop is one harmonic (2R-8R) of F_D as phi_X runs over 30 equidistant values; "
-        "physical force units. 1R lies off the axes, as in the paper, and is given in the table.",
-        f"Eq. 30, k = 3, X_V = {AMPLITUDE}, phi_X = 0, 12, ..., 348 deg; Table 2 slot valve",
-        "Eq. 30 is used as written, cos(k psi + phi_X / k): as phi_X runs over [0, 2 pi) the phase of the 3R "
-        "activity itself runs over only [0, 2 pi / 3), so each harmonic traces an open arc (drawn without a "
-        "closing segment), not the closed loops of the paper's figure. The paper's text, 'phi_X / k is the "
-        "actual relative phase angle', fits cos(k psi + phi_X), whose sweep would close the loops; this "
-        "project keeps the equation as printed and reports the difference here.",
-        results={k: r[k] for k in keys},
-        statements=[
-            Statement("over the 3R phase sweep the 2R and 4R loops are the largest", sorted(largest) == [2, 4],
-                      f"loop (arc) diameters (largest distance between two points): {sizes}; "
-                      f"the two largest of 2R-8R: {', '.join(f'{n}R' for n in largest)}"),
-            Statement("1R barely varies", one_r <= BARELY,
-                      f"1R loop diameter {diameter[1]:.4g} N = {one_r * 100:.2f} % of its mean amplitude "
-                      f"{mean_amplitude[1]:.5g} N (barely: <= {BARELY * 100:.0f} %)"),
-        ],
-        extra={"diameter": diameter, "points": points},
+        "Each loop is one harmonic (2R-8R) of F_D as phi_X runs over 30 equidistant values in [0, 360) deg; "
+        "physical force units; the filled circle marks phi_X = 0 and the arrow the direction in which phi_X "
+        "increases. Left: the reading that closes every loop, as the paper's figure and text describe; right: "
+        "Eq. 30 exactly as printed, whose sweep traces open arcs. 1R lies off the axes, as in the paper, and is "
+        "given in the table.",
+        f"3R activity, X_V = {AMPLITUDE}, phi_X = 0, 12, ..., 348 deg; Table 2 slot valve",
+        "Eq. 30 as printed, cos(k psi + phi_X / k), moves the phase of the 3R activity itself over only "
+        "[0, 2 pi / 3) as phi_X runs over [0, 2 pi): each harmonic traces an open arc (right). The paper's text "
+        "says every curve is a closed loop and that 'phi_X / k is the actual relative phase angle', which fits "
+        "x_V = x_V0 [1 + X_V cos(k (psi + phi_X / k))] = x_V0 [1 + X_V cos(k psi + phi_X)] (left, "
+        "phase_convention = \"shift\"). Both readings are computed; the statements hold under both.",
+        results=results,
+        statements=statements,
+        extra=extra,
     )
 
 

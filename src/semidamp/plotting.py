@@ -11,13 +11,21 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 
 import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.text import Text
+
+from semidamp.text import number, quantity
 
 FORCE = r"damper force $F_D$ [N]"
 AZIMUTH = r"azimuth $\psi$ [deg]"
 VELOCITY = r"piston velocity $\dot y_P$ [m/s]"
 DISPLACEMENT = r"piston displacement $y_P$ [m]"
+DISPLACEMENT_MM = r"piston displacement $y_P$ [mm]"
 POINTS = 721
+#: The control points of the paper's Table 1 activity, A-D (deg).
+TABLE1_POINTS = {"A": 45.0, "B": 75.0, "C": 105.0, "D": 135.0}
 
 
 def _grid(result, points: int = POINTS) -> dict[str, np.ndarray]:
@@ -32,55 +40,84 @@ def _axes(ax, figsize=(6, 4.5)):
 
 
 def loops(results: Sequence, domain: str = "velocity", labels: Sequence[str] | None = None,
-          styles: Sequence[dict] | None = None, scale: tuple[float, float] | None = None, ax=None) -> Figure:
+          styles: Sequence[dict] | None = None, scale: tuple[float, float] | None = None, ax=None,
+          displacement_unit: str = "m") -> Figure:
     """Force-velocity (``domain="velocity"``) or force-displacement loops of several results.
 
-    ``scale = (x_scale, force_scale)`` divides both axes (scaled plots, as in the paper).
+    ``scale = (x_scale, force_scale)`` divides both axes (scaled plots, as in the paper);
+    ``displacement_unit="mm"`` draws a displacement axis in millimetres.
     """
     if domain not in ("velocity", "displacement"):
         raise ValueError("domain must be 'velocity' or 'displacement'.")
+    if displacement_unit not in ("m", "mm"):
+        raise ValueError("displacement_unit must be 'm' or 'mm'.")
     fig, ax = _axes(ax)
+    in_mm = domain == "displacement" and displacement_unit == "mm" and not scale
     for i, result in enumerate(results):
         g = _grid(result)
         x, f = g[domain], g["force"]
         if scale:
             x, f = x / scale[0], f / scale[1]
+        elif in_mm:
+            x = x * 1e3
         style = {"color": "k"} | (styles[i] if styles else {})
         ax.plot(x, f, label=labels[i] if labels else None, **style)
     if scale:
         sym = r"\dot y_P" if domain == "velocity" else "y_P"
         ax.set(xlabel=rf"scaled {domain} ${sym}/{sym},_{{max}}$ [-]", ylabel=r"scaled force $F_D/F_{D,max}$ [-]")
     else:
-        ax.set(xlabel=VELOCITY if domain == "velocity" else DISPLACEMENT, ylabel=FORCE)
+        ax.set(xlabel=VELOCITY if domain == "velocity" else (DISPLACEMENT_MM if in_mm else DISPLACEMENT),
+               ylabel=FORCE)
     ax.grid(alpha=0.3)
     if labels:
         ax.legend(loc="upper left", fontsize="small")
     return fig
 
 
+def _same(arrays: Sequence[np.ndarray]) -> bool:
+    return all(np.allclose(a, arrays[0], rtol=1e-12, atol=0.0) for a in arrays[1:])
+
+
 def azimuth_history(results: Sequence, labels: Sequence[str], styles: Sequence[str] = ("--", "-"),
                     ax=None) -> Figure:
-    """F_D(psi) in N, with dy_P/dt and the valve parameter scaled onto the force axis (Fig. 7)."""
-    fig, ax = _axes(ax, (9, 4.5))
-    force_max = max(np.max(np.abs(_grid(r)["force"])) for r in results)
-    for result, label, style in zip(results, labels, styles, strict=False):
-        g = _grid(result)
+    """F_D(psi) in N, with dy_P/dt and the valve parameter drawn on the force axis (Fig. 7).
+
+    Each of the two is multiplied by the factor its legend entry states, so it can be read
+    back in its own unit; a curve that is the same in every result (the piston velocity of
+    a prescribed motion) is drawn once. The legend sits below the axes, off the curves.
+    """
+    fig, ax = _axes(ax, (9, 5))
+    grids = [_grid(r) for r in results]
+    force_max = max(np.max(np.abs(g["force"])) for g in grids)
+    v_max = max(np.max(np.abs(g["velocity"])) for g in grids)
+    x_max = max(np.max(np.abs(g["valve_parameter"])) for g in grids)
+    v_factor = force_max / v_max  # N per m/s
+    x_factor = 0.9 * force_max / (x_max * 1e3)  # N per mm
+    one_velocity = _same([g["velocity"] for g in grids])
+    for i, (g, label, style) in enumerate(zip(grids, labels, styles, strict=False)):
         psi = np.degrees(g["azimuth"])
-        ax.plot(psi, g["force"], style, color="k", label=rf"$F_D$ {label}")
-        v = g["velocity"]
-        ax.plot(psi, v / np.max(np.abs(v)) * force_max, style, color="tab:blue", lw=1,
-                label=rf"$\dot y_P$ {label} (scaled)")
-        xv = g["valve_parameter"]
-        ax.plot(psi, xv / np.max(np.abs(xv)) * 0.9 * force_max, style, color="tab:red", lw=1,
-                label=rf"$x_V$ {label} (scaled)")
-    ax.set(xlabel=AZIMUTH, ylabel=FORCE, xlim=(0, 360), xticks=np.arange(0, 361, 45))
+        ax.plot(psi, g["force"], style, color="k", label=rf"$F_D$ {label} [N]")
+        if not one_velocity or i == len(grids) - 1:
+            which = "(all cases)" if one_velocity and len(grids) > 1 else label
+            ax.plot(psi, g["velocity"] * v_factor, "-" if one_velocity else style, color="tab:blue", lw=1,
+                    label=rf"$\dot y_P$ {which} [m/s] $\times$ {number(v_factor)}")
+        ax.plot(psi, g["valve_parameter"] * 1e3 * x_factor, style, color="tab:red", lw=1,
+                label=rf"$x_V$ {label} [mm] $\times$ {number(x_factor)}")
+    ax.set(xlabel=AZIMUTH, ylabel=FORCE + r", scaled $\dot y_P$ and $x_V$", xlim=(0, 360),
+           xticks=np.arange(0, 361, 45))
     ax.grid(alpha=0.3)
-    ax.legend(fontsize="x-small", ncol=3, loc="lower left")
+    ax.legend(fontsize="small", ncol=3, loc="upper center", bbox_to_anchor=(0.5, -0.13), frameon=False)
     return fig
 
 
-def flow_balance(results: Sequence, labels: Sequence[str], styles: Sequence[str] = ("--", "-")) -> Figure:
-    """Q_beta, Q_V, Q_P over the azimuth (top) and dp (bottom), as the paper's Fig. 9."""
+def flow_balance(results: Sequence, labels: Sequence[str], styles: Sequence[str] = ("--", "-"),
+                 marks: Mapping[str, float] | None = None) -> Figure:
+    """Q_beta, Q_V, Q_P over the azimuth (top) and dp (bottom), as the paper's Fig. 9.
+
+    ``marks`` (label -> azimuth in deg) draws vertical lines, e.g. the control points A-D of
+    an activity. The balance is Q_P = Q_beta + Q_V with Q_P = A_P dy_P/dt (the paper writes
+    Q_beta + Q_V + Q_P = 0, counting Q_P into the chamber); the figure says so.
+    """
     fig = Figure(figsize=(9, 6.5), layout="constrained")
     top, bottom = fig.subplots(2, 1, sharex=True)
     colours = {"flow_compressibility": "tab:orange", "flow_valve": "tab:green", "flow_piston": "k"}
@@ -91,88 +128,258 @@ def flow_balance(results: Sequence, labels: Sequence[str], styles: Sequence[str]
         for key in colours:
             top.plot(psi, g[key] * 1e3, style, color=colours[key], label=f"{names[key]} {label}")
         bottom.plot(psi, g["pressure_difference"] / 1e6, style, color="k", label=rf"$\Delta p$ {label}")
-    top.set(ylabel=r"flow rate [$10^{-3}$ m$^3$/s]")
+    top.set(ylabel=r"flow rate [$10^{-3}$ m$^3$/s]",
+            title=r"balance $Q_P = Q_\beta + Q_V$, $Q_P = A_P \dot y_P$ (the paper: $Q_\beta + Q_V + Q_P = 0$, "
+                  r"$Q_P$ into the chamber)")
+    top.title.set_fontsize(9)
     bottom.set(xlabel=AZIMUTH, ylabel=r"pressure difference $\Delta p$ [MPa]", xlim=(0, 360),
                xticks=np.arange(0, 361, 45))
+    for name, psi in (marks or {}).items():
+        for ax in (top, bottom):
+            ax.axvline(psi, color="0.4", lw=0.8, ls=":")
+        top.annotate(name, (psi, 1.0), xycoords=("data", "axes fraction"), xytext=(0, -2),
+                     textcoords="offset points", ha="center", va="top", fontsize=10, fontweight="bold")
     for ax in (top, bottom):
         ax.grid(alpha=0.3)
-        ax.legend(fontsize="x-small", ncol=3)
+        ax.legend(fontsize="x-small", ncol=3, loc="lower right")
     return fig
+
+
+def _renderer(fig):
+    """The renderer of ``fig`` after its layout is applied (an Agg canvas is attached if needed)."""
+    if not isinstance(fig.canvas, FigureCanvasAgg):
+        FigureCanvasAgg(fig)
+    fig.draw_without_rendering()
+    return fig.canvas.get_renderer()
+
+
+def place_labels(ax, anchors: Sequence[tuple[float, float]], texts: Sequence[str], colours: Sequence = (),
+                 directions: Sequence[float] = (), fontsize: float = 9, weights: Sequence[str] = ()) -> list:
+    """Label points so that no two labels overlap, nor a label another labelled point.
+
+    Greedy, in the order given: each label tries offsets around its anchor (five radii,
+    sixteen directions, starting with its preferred direction in rad, e.g. outward along an
+    Argand vector; far offsets get a leader line) and takes the first whose box is inside
+    the axes and free of other labels, labelled points and curves; if none is, the one that
+    overlaps least. A hand-made greedy search rather than a force-directed library: it is
+    deterministic and its result is checked by a test. Call :func:`freeze_layout` once every label of the figure is
+    placed, so that saving it does not move the axes under the labels. Returns the annotations.
+    """
+    fig = ax.figure
+    renderer = _renderer(fig)
+    frame = ax.get_window_extent(renderer)
+    to_display = ax.transData.transform
+    marks = [to_display(a) for a in anchors]
+    # the vertices of every curve, densified, so that a label keeps off the lines too
+    curves = [_dense(to_display(np.column_stack(line.get_data()).astype(float)))
+              for line in ax.get_lines() if len(line.get_xdata()) > 1]
+    vertices = np.concatenate(curves) if curves else np.empty((0, 2))
+    taken: list = []
+    made = []
+    for i, (anchor, text) in enumerate(zip(anchors, texts, strict=True)):
+        base = directions[i] if i < len(directions) else 0.0
+        turns = sorted(range(16), key=lambda j: min(j, 16 - j))
+        best, best_cost = None, np.inf
+        for radius in (5.0, 12.0, 22.0, 36.0, 55.0):
+            for j in turns:
+                angle = base + j * np.pi / 8
+                c, s_ = np.cos(angle), np.sin(angle)
+                ha = "left" if c > 0.38 else ("right" if c < -0.38 else "center")
+                va = "bottom" if s_ > 0.38 else ("top" if s_ < -0.38 else "center")
+                colour = colours[i] if i < len(colours) else "k"
+                leader = {"arrowstyle": "-", "color": colour, "lw": 0.6} if radius > 20 else None
+                note = ax.annotate(text, anchor, xytext=(radius * c, radius * s_), textcoords="offset points",
+                                   ha=ha, va=va, fontsize=fontsize, color=colour, arrowprops=leader,
+                                   fontweight=weights[i] if i < len(weights) else "normal")
+                note.update_positions(renderer)
+                box = Text.get_window_extent(note, renderer)  # the text alone, not its leader line
+                cost = sum(_overlap(box, other) for other in taken)
+                cost += sum(1.0 for k, m in enumerate(marks) if k != i and box.contains(*m))
+                inside = ((vertices[:, 0] > box.x0) & (vertices[:, 0] < box.x1) & (vertices[:, 1] > box.y0)
+                          & (vertices[:, 1] < box.y1))
+                cost += float(np.count_nonzero(inside)) + 0.01 * radius
+                outside = max(frame.x0 - box.x0, 0) + max(box.x1 - frame.x1, 0) + max(frame.y0 - box.y0, 0) + max(
+                    box.y1 - frame.y1, 0)
+                cost += outside * 10.0
+                if cost < best_cost:
+                    if best is not None:
+                        best[0].remove()
+                    best, best_cost = (note, box), cost
+                else:
+                    note.remove()
+                if best_cost <= 0.01 * radius:
+                    break
+            if best_cost <= 0.01 * radius:
+                break
+        taken.append(best[1])
+        made.append(best[0])
+    return made
+
+
+def freeze_layout(fig) -> Figure:
+    """Apply the layout once and keep it: labels placed in display space stay where they are
+    when the figure is saved."""
+    _renderer(fig)
+    fig.set_layout_engine("none")
+    return fig
+
+
+def _dense(points: np.ndarray, spacing: float = 3.0) -> np.ndarray:
+    """A polyline in display coordinates with extra vertices at most ``spacing`` pixels apart."""
+    out = [points[:1]]
+    for a, b in zip(points[:-1], points[1:], strict=True):
+        n = max(int(np.hypot(*(b - a)) // spacing), 1)
+        out.append(a + np.outer(np.arange(1, n + 1) / n, b - a))
+    return np.concatenate(out)
+
+
+def _overlap(a, b) -> float:
+    """Overlapping area of two display boxes (pixels^2)."""
+    width = min(a.x1, b.x1) - max(a.x0, b.x0)
+    height = min(a.y1, b.y1) - max(a.y0, b.y0)
+    return float(width * height) if width > 0 and height > 0 else 0.0
+
+
+def _zero_level(result) -> float:
+    summary = getattr(result, "summary", None)
+    return summary.zero_level if summary is not None else 0.0
 
 
 def argand(results: Sequence, orders: Sequence[int] = tuple(range(1, 9)), labels: Sequence[str] | None = None,
            ax=None) -> Figure:
-    """Argand diagram of force harmonics: x the cosine, y the sine component, in N; labels "kR"."""
-    fig, ax = _axes(ax, (6.5, 6.5))
-    # annotations do not take part in autoscaling: set the limits from the components
-    c = np.array([0.0] + [r.harmonics.cos[k] for r in results for k in orders])
-    s = np.array([0.0] + [r.harmonics.sin[k] for r in results for k in orders])
-    margin = 0.08 * max(np.ptp(c), np.ptp(s), 1e-300)
+    """Argand diagram of force harmonics: x the cosine, y the sine component, in N; labels "kR".
+
+    A harmonic that is zero to the solver's accuracy (below ``summary.zero_level``) is
+    neither drawn nor labelled; labels are placed so that none overlap. Without ``ax`` the
+    figure takes the data's aspect ratio, so the equal-aspect axes fill it.
+    """
+    shown = [(i, k) for i, r in enumerate(results) for k in orders if r.harmonics.amplitude[k] > _zero_level(r)]
+    c = np.array([0.0] + [results[i].harmonics.cos[k] for i, k in shown])
+    s = np.array([0.0] + [results[i].harmonics.sin[k] for i, k in shown])
+    span_x, span_y = max(np.ptp(c), 1e-300), max(np.ptp(s), 1e-300)
+    margin = 0.12 * max(span_x, span_y)
+    if ax is None:
+        width = 9.0  # the axes get about 1.1 in less (tick labels), and 0.8 in go to the x label
+        height = float(np.clip((width - 1.1) * (span_y + 2 * margin) / (span_x + 2 * margin), 2.5, 9.0)) + 0.8
+        fig, ax = _axes(None, (width, height))
+    else:
+        fig = ax.figure
     ax.set(xlim=(c.min() - margin, c.max() + margin), ylim=(s.min() - margin, s.max() + margin))
-    for i, result in enumerate(results):
-        h = result.harmonics
-        colour = "k" if i == 0 else "0.55"
-        for k in orders:
-            c, s = h.cos[k], h.sin[k]
-            ax.annotate("", xy=(c, s), xytext=(0, 0), arrowprops={"arrowstyle": "->", "color": colour, "lw": 1.2})
-            ax.text(c, s, f"{k}R", color=colour, fontsize=9,
-                    fontweight="bold" if i == 0 else "normal", fontstyle="normal" if i == 0 else "italic")
-        ax.plot([], [], color=colour, label=labels[i] if labels else None)
+    ax.set_aspect("equal")
+    anchors, texts, colours, directions, weights = [], [], [], [], []
+    for i, k in shown:
+        h = results[i].harmonics
+        colour = "k" if i == 0 else "0.45"
+        ax.annotate("", xy=(h.cos[k], h.sin[k]), xytext=(0, 0),
+                    arrowprops={"arrowstyle": "->", "color": colour, "lw": 1.2})
+        anchors.append((h.cos[k], h.sin[k]))
+        texts.append(f"{k}R")
+        colours.append(colour)
+        directions.append(float(np.arctan2(h.sin[k], h.cos[k])))
+        weights.append("bold" if i == 0 else "normal")
+    for i, _ in enumerate(results):
+        ax.plot([], [], color="k" if i == 0 else "0.45", label=labels[i] if labels else None)
     ax.axhline(0, color="0.7", lw=0.6)
     ax.axvline(0, color="0.7", lw=0.6)
     ax.set(xlabel=r"cosine component $F_{C,k}$ [N]", ylabel=r"sine component $F_{S,k}$ [N]")
-    ax.set_aspect("equal")
     ax.grid(alpha=0.3)
     if labels:
-        ax.legend(fontsize="small")
-    return fig
+        ax.legend(fontsize="small", loc="best")
+    place_labels(ax, anchors, texts, colours, directions, weights=weights)
+    return freeze_layout(fig)
+
+
+def _loop_points(results: Sequence, k: int, closed: bool) -> tuple[np.ndarray, np.ndarray]:
+    ends = [results[0]] if closed else []
+    c = np.array([r.harmonics.cos[k] for r in list(results) + ends])
+    s = np.array([r.harmonics.sin[k] for r in list(results) + ends])
+    return c, s
 
 
 def argand_loops(results: Sequence, orders: Sequence[int] = tuple(range(2, 9)), closed: bool = False,
-                 ax=None) -> Figure:
+                 ax=None, title: str | None = None, label: bool = True) -> Figure:
     """Argand loops of each harmonic over a sweep (the paper's Fig. 13), in N.
 
     ``closed`` joins the last point to the first, for a sweep over a full period of the
-    swept parameter.
+    swept parameter. A filled circle marks the first point of the sweep and an arrow the
+    direction of the sweep; each loop's label sits outside its own curve (``label=False``
+    leaves the labels to :func:`label_loops`, for figures of several panels).
     """
     fig, ax = _axes(ax, (7, 7))
     for k in orders:
-        ends = [results[0]] if closed else []
-        c = np.array([r.harmonics.cos[k] for r in list(results) + ends])
-        s = np.array([r.harmonics.sin[k] for r in list(results) + ends])
-        (line,) = ax.plot(c, s, ".-", lw=1, ms=3)
-        ax.text(c[0], s[0], f" {k}R", color=line.get_color(), fontsize=9)
+        c, s = _loop_points(results, k, closed)
+        (line,) = ax.plot(c, s, ".-", lw=1, ms=3, gid=f"{k}R")
+        colour = line.get_color()
+        ax.plot(c[0], s[0], "o", color=colour, ms=6)
+        if len(c) > 2:
+            ax.annotate("", xy=(c[2], s[2]), xytext=(c[0], s[0]),
+                        arrowprops={"arrowstyle": "-|>", "color": colour, "lw": 1.5, "mutation_scale": 12})
+    ax.plot([], [], "ko", ms=6, label=r"$\phi_X = 0$ (arrow: $\phi_X$ increasing)")
     ax.axhline(0, color="0.7", lw=0.6)
     ax.axvline(0, color="0.7", lw=0.6)
     ax.set(xlabel=r"cosine component $F_{C,k}$ [N]", ylabel=r"sine component $F_{S,k}$ [N]")
+    if title:
+        ax.set_title(title, fontsize=10)
     ax.set_aspect("equal", adjustable="datalim")
     ax.grid(alpha=0.3)
+    ax.legend(fontsize="x-small", loc="lower left")
+    if label:
+        label_loops(ax)
+        freeze_layout(fig)
     return fig
 
 
+def label_loops(ax) -> list:
+    """Label the loops :func:`argand_loops` drew in ``ax``, each outside its own curve."""
+    lines = [line for line in ax.get_lines() if (line.get_gid() or "").endswith("R")]
+    curves = [(line.get_gid(), line.get_xdata() + 1j * line.get_ydata(), line.get_color()) for line in lines]
+    centre = np.concatenate([z for _, z, _ in curves]).mean()
+    anchors, texts, colours, directions = [], [], [], []
+    for name, z, colour in curves:
+        own = z.mean()
+        # the point of the loop farthest out from the loop's own centre, on the side away
+        # from the picture's centre: a label there does not sit on its own curve
+        outward = (own - centre) if abs(own - centre) > 0 else 1.0
+        score = np.real((z - own) * np.conj(outward)) / abs(outward) + 0.5 * np.abs(z - own)
+        j = int(np.argmax(score))
+        anchors.append((z[j].real, z[j].imag))
+        texts.append(name)
+        colours.append(colour)
+        directions.append(float(np.angle(z[j] - own)) if abs(z[j] - own) > 0 else 0.0)
+    return place_labels(ax, anchors, texts, colours, directions)
+
+
+#: Line styles of the loop grids (Figs. 11-12): passive reference, main phase, +20 deg, -20 deg.
+GRID_STYLES = [{"lw": 0.6, "color": "0.45"}, {"lw": 2.0}, {"ls": ":", "lw": 1.2}, {"ls": "--", "lw": 1.2}]
+
+
 def loop_grid(cells: Mapping[tuple[int, float], Sequence], reference, domain: str = "velocity",
-              rows: Sequence[float] = (0.0, 90.0, 180.0, 270.0), columns: Sequence[int] = (1, 2, 3)) -> Figure:
+              rows: Sequence[float] = (0.0, 90.0, 180.0, 270.0), columns: Sequence[int] = (1, 2, 3),
+              delta_deg: float = 20.0) -> Figure:
     """Grid of loops, columns the activity order, rows its phase (the paper's Figs. 11, 12).
 
-    Each cell holds (main, +20 deg, -20 deg) results; thick solid, dotted and dashed, over
-    the thin reference; everything scaled by the reference's maxima, axes shared.
+    Each cell holds (main, +delta, -delta) results; thick solid, dotted and dashed, over
+    the thin reference; everything scaled by the reference's maxima, axes shared. The key
+    of the line styles is in the figure, so the image explains itself.
     """
     ref = _grid(reference)
     scale = (np.max(np.abs(ref[domain])), np.max(np.abs(ref["force"])))
-    fig = Figure(figsize=(10, 11), layout="constrained")
+    fig = Figure(figsize=(10, 11.5), layout="constrained")
     axes = fig.subplots(len(rows), len(columns), sharex=True, sharey=True, squeeze=False)
     for i, phi in enumerate(rows):
         for j, k in enumerate(columns):
             ax = axes[i, j]
             main, plus, minus = cells[(k, phi)]
-            loops([reference, main, plus, minus], domain, scale=scale, ax=ax,
-                  styles=[{"lw": 0.6, "color": "0.45"}, {"lw": 2.0}, {"ls": ":", "lw": 1.2},
-                          {"ls": "--", "lw": 1.2}])
+            loops([reference, main, plus, minus], domain, scale=scale, ax=ax, styles=GRID_STYLES)
             ax.set_title(rf"{k}R, $\phi_X$ = {phi:.0f}$^\circ$", fontsize=9)
             if i < len(rows) - 1:
                 ax.set_xlabel("")
             if j > 0:
                 ax.set_ylabel("")
+    names = [r"passive reference", r"$\phi_X$ (main)", rf"$\phi_X + {delta_deg:g}^\circ$",
+             rf"$\phi_X - {delta_deg:g}^\circ$"]
+    handles = [Line2D([], [], **({"color": "k"} | style)) for style in GRID_STYLES]
+    fig.legend(handles, names, loc="outside lower center", ncol=4, fontsize="small", frameon=False)
     return fig
 
 
@@ -234,20 +441,32 @@ def paper_figure(data) -> Figure:
         fig = Figure(figsize=(11, 4.5), layout="constrained")
         left, right = fig.subplots(1, 2)
         styles = [{"ls": "--"}, {"ls": "-"}]
-        loops([r["nominal"], r["perturbed"]], "displacement", ["nominal", "perturbed"], styles, ax=left)
-        loops([r["nominal"], r["perturbed"]], "velocity", ["nominal", "perturbed"], styles, ax=right)
+        pair = [r["nominal"], r["perturbed"]]
+        loops(pair, "displacement", ["nominal", "perturbed"], styles, ax=left, displacement_unit="mm")
+        loops(pair, "velocity", ["nominal", "perturbed"], styles, ax=right)
+        work = "\n".join(rf"$W_{{PC}}$ {name} = {quantity(res.work_per_cycle, 'J')}"
+                         for name, res in zip(("nominal", "perturbed"), pair, strict=True))
+        left.text(0.97, 0.04, work, transform=left.transAxes, ha="right", va="bottom", fontsize=9,
+                  bbox={"facecolor": "white", "edgecolor": "0.7", "alpha": 0.9})
         return fig
     if n == 9:
-        return flow_balance([r["nominal"], r["perturbed"]], ["nominal (0)", "perturbed (ptb)"])
+        return flow_balance([r["nominal"], r["perturbed"]], ["nominal (0)", "perturbed (ptb)"], marks=TABLE1_POINTS)
     if n == 10:
-        fig = Figure(figsize=(10, 4.8), layout="constrained")
-        argand([r["nominal"], r["perturbed"]], labels=["nominal", "perturbed"], ax=fig.add_subplot())
-        return fig
+        return argand([r["nominal"], r["perturbed"]], labels=["nominal", "perturbed"])
     if n in (11, 12):
         cells = {key: [r[k] for k in keys] for key, keys in data.extra["cells"].items()}
         return loop_grid(cells, r["nominal"], "velocity" if n == 11 else "displacement")
     if n == 13:
-        return argand_loops(list(r.values()))
+        fig = Figure(figsize=(13, 6.8), layout="constrained")
+        axes = fig.subplots(1, 2)
+        for ax, convention in zip(axes, ("shift", "eq30"), strict=True):
+            sweep = [r[key] for key in data.extra[convention]["keys"]]
+            argand_loops(sweep, closed=convention == "shift", ax=ax, label=False,
+                         title=f"{'a' if convention == 'shift' else 'b'}: {data.extra['readings'][convention]}")
+        _renderer(fig)
+        for ax in axes:
+            label_loops(ax)
+        return freeze_layout(fig)
     raise ValueError(f"no paper figure {n}.")
 
 

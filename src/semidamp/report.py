@@ -15,7 +15,9 @@ from pathlib import Path
 import numpy as np
 
 from semidamp import paper
+from semidamp.analysis import ZERO_FACTOR
 from semidamp.api import GRID_COLUMNS, progress_bar
+from semidamp.text import DIGITS, number
 
 SUMMARY_COLUMNS = ["case", "peak_force_N", "max_force_N", "min_force_N", "work_per_cycle_J"] + [
     f"{k}R_{part}" for k in range(1, 9) for part in ("cos_N", "sin_N", "amplitude_N", "phase_deg")
@@ -53,17 +55,54 @@ def _figure_png(fig) -> bytes:
     return buffer.getvalue()
 
 
-def _table(data) -> str:
+def _cells(values) -> str:
+    return "".join(f"<td>{c}</td>" for c in values)
+
+
+def harmonic_cell(summary, k: int) -> str:
+    """'amplitude (phase)' of harmonic k, or 0 with no phase when it is zero to the solver's accuracy."""
+    h = summary.harmonics
+    if h.amplitude[k] <= summary.zero_level:
+        return "0 (&mdash;)"
+    return f"{number(h.amplitude[k])} ({number(h.phase_deg[k])})"
+
+
+def _numbers_table(data) -> str:
     head = "".join(f"<th>{h}</th>" for h in ["case", "peak [N]", "max [N]", "min [N]", "W_PC [J]"]
-                   + [f"{k}R [N], [deg]" for k in range(1, 9)])
+                   + [f"{k}R [N] ([deg])" for k in range(1, 9)])
     rows = []
     for key, result in data.results.items():
         s = result.summary
-        h = s.harmonics
-        cells = [html.escape(key), f"{s.peak_force:.6g}", f"{s.max_force:.6g}", f"{s.min_force:.6g}",
-                 f"{s.work_per_cycle:.6g}"] + [f"{h.amplitude[k]:.5g} ({h.phase_deg[k]:.1f})" for k in range(1, 9)]
-        rows.append("<tr>" + "".join(f"<td>{c}</td>" for c in cells) + "</tr>")
-    return f"<table class='numbers'><tr>{head}</tr>{''.join(rows)}</table>"
+        cells = [html.escape(key), number(s.peak_force), number(s.max_force), number(s.min_force),
+                 number(s.work_per_cycle)] + [harmonic_cell(s, k) for k in range(1, 9)]
+        rows.append(f"<tr>{_cells(cells)}</tr>")
+    note = ("<p class='note'>Harmonics: amplitude (phase atan2(S, C)); 0 (&mdash;) where the amplitude is below "
+            f"{ZERO_FACTOR:g} x rtol x the peak force, zero to the solver's accuracy, whose phase means nothing.</p>")
+    return f"<div class='scroll'><table class='numbers'><tr>{head}</tr>{''.join(rows)}</table></div>{note}"
+
+
+def _activity_table(data) -> str:
+    result = data.results["perturbed"]
+    activity = result.case.valve.activity
+    reference = result.case.valve.reference
+    head = "<tr><th>point</th><th>azimuth [deg]</th><th>perturbation [-]</th><th>opening x_V [mm]</th></tr>"
+    names = ["", "A", "B", "C", "D", ""]
+    rows = []
+    for i, (psi, p) in enumerate(zip(activity.azimuth, activity.perturbation, strict=True)):
+        name = names[i] if len(activity.azimuth) == len(names) else ""
+        rows.append(f"<tr>{_cells([name, number(np.degrees(psi)), number(p), number(reference * (1 + p) * 1e3)])}</tr>")
+    return f"<div class='scroll'><table class='numbers'>{head}{''.join(rows)}</table></div>"
+
+
+def _table(data) -> str:
+    """The figure's numbers: its cases, or the control points of an input signal, or a pointer to
+    the figure whose table already holds the same cases."""
+    if data.extra.get("table") == "activity":
+        return f"<h3>Control points</h3>{_activity_table(data)}"
+    shared = paper.SHARED_TABLE.get(data.number)
+    if shared is not None:
+        return f"<h3>Numbers</h3><p>The same two cases as <a href='#fig{shared}'>Fig. {shared}</a>: see its table.</p>"
+    return f"<h3>Numbers</h3>{_numbers_table(data)}"
 
 
 def _statements(data) -> str:
@@ -71,28 +110,41 @@ def _statements(data) -> str:
         return ""
     rows = "".join(
         f"<tr><td>{html.escape(s.text)}</td><td class='{'ok' if s.holds else 'no'}'>"
-        f"{'holds' if s.holds else 'does not hold'}</td><td>{html.escape(s.evidence)}</td></tr>"
+        f"{'holds' if s.holds else 'does not hold'}</td><td class='evidence'>{html.escape(s.evidence)}</td></tr>"
         for s in data.statements)
     head = "<tr><th>statement</th><th>verdict</th><th>numbers</th></tr>"
-    return f"<h3>The paper's statements</h3><table>{head}{rows}</table>"
+    return f"<h3>The paper's statements</h3><div class='scroll'><table class='statements'>{head}{rows}</table></div>"
 
 
-STYLE = """body{font-family:sans-serif;max-width:1200px;margin:2em auto;line-height:1.4}
-table{border-collapse:collapse;margin:.5em 0;font-size:.85em}td,th{border:1px solid #bbb;padding:2px 6px}
-.numbers td{text-align:right}.ok{color:#070;font-weight:bold}.no{color:#b00;font-weight:bold}
-img{max-width:100%}.choice{background:#fff6dd;padding:.4em}section{border-top:2px solid #444;margin-top:2em}"""
+STYLE = """body{font-family:sans-serif;max-width:1200px;margin:1.5em auto;padding:0 1.5em;line-height:1.45;
+color:#222}
+table{border-collapse:collapse;margin:.5em 0;font-size:.85em}td,th{border:1px solid #bbb;padding:2px 6px;
+vertical-align:top}th{background:#f2f2f2}
+.numbers td{text-align:right;white-space:nowrap}.numbers td:first-child{text-align:left}
+.statements td.evidence{min-width:18em}
+.scroll{overflow-x:auto;max-width:100%}
+.ok{color:#070;font-weight:bold;white-space:nowrap}.no{color:#b00;font-weight:bold;white-space:nowrap}
+img{max-width:100%;height:auto}.choice{background:#fff6dd;padding:.4em}.note{font-size:.8em;color:#555}
+section{border-top:2px solid #444;margin-top:2em}
+@media (max-width:900px){body{padding:0 .8em;font-size:15px}table{font-size:.8em}h1{font-size:1.4em}}"""
 
 
 def _html(study, images: dict[int, bytes], elapsed: float) -> str:
     statements = study.statements
     held = sum(s.holds for s in statements)
-    parts = [f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>semidamp: the paper's case studies</title>"
-             f"<style>{STYLE}</style></head><body>",
+    parts = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>"
+             "<meta name='viewport' content='width=device-width, initial-scale=1'>"
+             f"<title>semidamp: the paper's case studies</title><style>{STYLE}</style></head><body>",
              "<h1>Semi-active damper in a periodic working environment: the paper's case studies</h1>",
              f"<p>Figures 4-13 of the source paper regenerated by semidamp ({len(study.results)} periodic "
-             f"solutions, compiled shooting at rtol 1e-10, {elapsed:.1f} s). Conventions: F_D = A_P dp, positive "
+             f"solutions, compiled shooting at rtol 1e-10, {number(elapsed)} s). Conventions: F_D = A_P dp, positive "
              "when it resists a positive piston velocity; harmonics F_D = F_0 + sum_k [F_C,k cos k psi + "
-             "F_S,k sin k psi], phase atan2(S, C). Figs. 1-3 of the paper are measurements and schematics.</p>",
+             "F_S,k sin k psi], phase atan2(S, C). Figs. 1-3 of the paper are measurements and schematics. "
+             f"Numbers are given to {DIGITS} significant digits (the CSV files hold them in full).</p>",
+             "<p><b>Readings of Eq. 30.</b> The paper prints x_V = x_V,mean [1 + X_V cos(k psi + phi_X / k)] but "
+             "describes Fig. 13 as closed loops over phi_X in [0, 2 pi), which fits cos(k psi + phi_X). Both are "
+             "available (case key activity.phase_convention = \"eq30\" or \"shift\"). Figs. 11-12 use Eq. 30 as "
+             "printed; Fig. 13 shows both, side by side.</p>",
              f"<p><b>{held} of {len(statements)} statements hold.</b> Numeric meanings used: "
              f"\"markedly\" = a rise of at least {paper.MARKEDLY * 100:.0f} % of the peak force; a phase "
              f"\"changes\" by at least {paper.PHASE_CHANGE_DEG:.0f} deg; \"barely varies\" = loop diameter "
@@ -109,7 +161,7 @@ def _html(study, images: dict[int, bytes], elapsed: float) -> str:
         encoded = base64.b64encode(images[f.number]).decode()
         parts.append(f"<img alt='Fig. {f.number}' src='data:image/png;base64,{encoded}'>")
         parts.append(_statements(f))
-        parts.append(f"<h3>Numbers</h3>{_table(f)}</section>")
+        parts.append(f"{_table(f)}</section>")
     parts.append("</body></html>")
     return "".join(parts)
 

@@ -29,6 +29,7 @@ class SolverReport:
     message: str
     njev: int = 0
     integrator: str = ""
+    rtol: float = float("nan")  # the integrator's relative tolerance
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)

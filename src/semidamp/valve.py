@@ -71,13 +71,17 @@ class ActiveValve:
     def _check_range(self) -> None:
         (psi_lo, p_lo), (psi_hi, p_hi) = self.activity.extremes()
         ref = self.reference
+        name = f"valve.{self.parameter}"
+        if not self.activity.is_constant and not ref > 0.0:
+            raise InputError(
+                f"{name} = {ref:g} is the reference an activity scales (p = {name} * p_bar(psi)): it must be > 0."
+            )
         values = sorted([(ref * p_lo, psi_lo), (ref * p_hi, psi_hi)])
         (low, psi_low), (high, psi_high) = values
-        name = f"valve.{self.parameter}"
         if not np.isfinite(low) or low <= 0.0:
             raise InputError(
                 f"the activity makes {name} non-positive: {low:.6g} at psi = {np.degrees(psi_low):.2f} deg "
-                f"(normalized {low / ref:.4g}); it must stay > 0. Reduce the activity or set "
+                f"(normalized {p_lo if ref > 0 else p_hi:.4g}); it must stay > 0. Reduce the activity or set "
                 "activity.saturate = true with activity.minimum > 0."
             )
         leaf = _find(self.restrictor, self.parameter)

@@ -24,17 +24,21 @@ def test_linear_restrictor_is_a_maxwell_element():
     volume = 1e3
     beta = 2 / (k * volume)
     d1 = k / OMEGA  # relaxation rate K/D1 equal to the forcing frequency: a fat loop
-    r = sd.solve(maxwell_case(volume, beta, d1))
+    # beyond the case files' envelope (a 1000 m^3 chamber): built with the Python API
+    model = sd.SingleStateDamper(sd.DamperGeometry(A, volume), sd.Fluid(beta),
+                                 sd.ActiveValve(sd.PolynomialLaw(d1, 1.0)), sd.HarmonicMotion(Y, 3.0))
+    solution = sd.Shooting().solve(model)
+    summary = solution.summary()
     a = k / d1
     c1 = A * k * A * OMEGA * Y * a / (a**2 + OMEGA**2)
     s1 = A * k * A * OMEGA * Y * OMEGA / (a**2 + OMEGA**2)
-    h = r.summary.harmonics
+    h = summary.harmonics
     peak = np.hypot(c1, s1)
     assert h.cos[1] == pytest.approx(c1, abs=1e-9 * peak)
     assert h.sin[1] == pytest.approx(s1, abs=1e-9 * peak)
     assert np.all(np.abs(h.amplitude[np.arange(9) != 1]) < 1e-9 * peak)
-    assert r.summary.peak_force == pytest.approx(peak, rel=1e-9)
-    assert r.summary.work_per_cycle == pytest.approx(np.pi * A**2 * k * OMEGA * Y**2 * a / (a**2 + OMEGA**2),
+    assert summary.peak_force == pytest.approx(peak, rel=1e-9)
+    assert summary.work_per_cycle == pytest.approx(np.pi * A**2 * k * OMEGA * Y**2 * a / (a**2 + OMEGA**2),
                                                      rel=1e-9)
 
 

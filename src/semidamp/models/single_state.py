@@ -22,7 +22,7 @@ from semidamp.valve import ActiveValve
 
 #: Where d Q_V / d dp is infinite (dp = 0 for a sqrt law) the Jacobian is evaluated at
 #: this fraction of the pressure scale instead; it steers Newton steps only.
-_SINGULAR_FLOOR = 1e-12
+_SINGULAR_FLOOR = 1e-8
 
 
 def quasi_static_pressure(valve: ActiveValve, geometry: DamperGeometry, excitation, psi) -> np.ndarray:

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -73,9 +73,10 @@ class AbstractPeriodicSolver(ABC):
         """The periodic solution; raises ConvergenceError unless ``raise_on_failure=False``."""
         if model.n_states == 0:
             report = SolverReport("memoryless", True, 0, 0.0, self.tolerance, 0, 0,
-                                  "memoryless model: the force follows the input directly")
+                                  "memoryless model: the force follows the input directly", rtol=self.rtol)
             return PeriodicSolution(model, None, report)
         solution = self._solve(model)
+        solution.report = replace(solution.report, rtol=float(self.rtol))
         if not solution.report.converged and self.raise_on_failure:
             raise ConvergenceError(solution.report.message, solution.report)
         return solution

@@ -112,12 +112,12 @@ def _pack_activity(valve) -> np.ndarray:
         n = len(activity.cos)
         return np.concatenate([head, [n], activity.cos, activity.sin])
     if isinstance(activity, SingleHarmonicActivity):
-        # 1 + X cos(k psi + phi/k) = 1 + X cos(phi/k) cos(k psi) - X sin(phi/k) sin(k psi)
+        # 1 + X cos(k psi + theta) = 1 + X cos(theta) cos(k psi) - X sin(theta) sin(k psi)
         head[0] = 2.0
         k = activity.order
         cos, sin = np.zeros(k), np.zeros(k)
-        cos[k - 1] = activity.amplitude * np.cos(activity.phase / k)
-        sin[k - 1] = -activity.amplitude * np.sin(activity.phase / k)
+        cos[k - 1] = activity.amplitude * np.cos(activity.offset)
+        sin[k - 1] = -activity.amplitude * np.sin(activity.offset)
         return np.concatenate([head, [k], cos, sin])
     raise NotCompilable(f"the compiled solver does not know the activity {type(activity).__name__}.")
 
