@@ -1,4 +1,5 @@
 import csv
+import re
 
 import pytest
 from matplotlib.figure import Figure
@@ -28,8 +29,10 @@ def test_reproduce_writes_every_figure_its_data_and_the_report(out):
 
 
 def _section(page, number):
+    """The HTML of one figure's section, without its embedded image."""
     start = page.index(f"<section id='fig{number}'>")
-    return page[start:page.index("</section>", start)]
+    section = page[start:page.index("</section>", start)]
+    return re.sub(r"src='data:image/png;base64,[^']*'", "src=''", section)
 
 
 def test_report_tables_show_numerical_zeros_as_zero_and_one_number_format(out):

@@ -1,41 +1,85 @@
 """semidamp: semi-active hydraulic dampers in periodic working environments.
 
 Model, valve activity and periodic steady state of the damper of the source paper
-(MODEL.md); see the README for the case-file keys and the command-line tool.
+(MODEL.md), the real damper's parts (two chambers, air, relief poppets, actuator,
+friction); see the README for the case-file keys and the command-line tool.
+
+The public names are imported on first use (PEP 562), so ``import semidamp`` is quick
+and a command loads only what it needs.
 """
 
-from semidamp.activity import (
-    ConstantActivity,
-    MultiharmonicActivity,
-    PiecewiseCubicActivity,
-    SaturatedActivity,
-    SingleHarmonicActivity,
-)
-from semidamp.analysis import Analysis, Harmonics, Summary
-from semidamp.api import Result, solve, solve_many
-from semidamp.cases import Case, load_case
-from semidamp.errors import ConvergenceError, InputError
-from semidamp.excitation import HarmonicMotion, MultiharmonicMotion, SampledMotion
-from semidamp.models import IncompressibleDamper, SingleStateDamper
-from semidamp.params import DamperGeometry, Fluid
-from semidamp.restrictors import (
-    CircularOrifice,
-    LaminarTurbulent,
-    Parallel,
-    PolynomialLaw,
-    Pseudosection,
-    RationalPolynomialLaw,
-    ReliefValve,
-    Series,
-    SlotValve,
-    parallel,
-    series,
-)
-from semidamp.solution import PeriodicSolution, SolverReport
-from semidamp.solvers import Shooting, TimeMarching
-from semidamp.valve import ActiveValve
+from __future__ import annotations
 
-__version__ = "0.1.0"
+import importlib
+
+__version__ = "0.2.0"
+
+#: Public name -> the module that defines it.
+_PUBLIC = {
+    "ConstantActivity": "semidamp.activity",
+    "MultiharmonicActivity": "semidamp.activity",
+    "PiecewiseCubicActivity": "semidamp.activity",
+    "SaturatedActivity": "semidamp.activity",
+    "SingleHarmonicActivity": "semidamp.activity",
+    "Analysis": "semidamp.analysis",
+    "Harmonics": "semidamp.analysis",
+    "SignalSummary": "semidamp.analysis",
+    "Summary": "semidamp.analysis",
+    "Result": "semidamp.api",
+    "solve": "semidamp.api",
+    "solve_many": "semidamp.api",
+    "Case": "semidamp.cases",
+    "load_case": "semidamp.cases",
+    "ConvergenceError": "semidamp.errors",
+    "InputError": "semidamp.errors",
+    "HarmonicMotion": "semidamp.excitation",
+    "MultiharmonicMotion": "semidamp.excitation",
+    "SampledMotion": "semidamp.excitation",
+    "AbstractModel": "semidamp.models",
+    "HydraulicDamper": "semidamp.models",
+    "IncompressibleDamper": "semidamp.models",
+    "KernelModel": "semidamp.models",
+    "SingleStateDamper": "semidamp.models",
+    "CompiledSystem": "semidamp.models.kernels",
+    "Kernels": "semidamp.models.kernels",
+    "DamperGeometry": "semidamp.params",
+    "Fluid": "semidamp.params",
+    "Actuator": "semidamp.parts",
+    "DynamicRelief": "semidamp.parts",
+    "Friction": "semidamp.parts",
+    "Replenishment": "semidamp.parts",
+    "CircularOrifice": "semidamp.restrictors",
+    "LaminarTurbulent": "semidamp.restrictors",
+    "Parallel": "semidamp.restrictors",
+    "PolynomialLaw": "semidamp.restrictors",
+    "Pseudosection": "semidamp.restrictors",
+    "RationalPolynomialLaw": "semidamp.restrictors",
+    "ReliefValve": "semidamp.restrictors",
+    "ReynoldsOrifice": "semidamp.restrictors",
+    "Series": "semidamp.restrictors",
+    "SlotValve": "semidamp.restrictors",
+    "parallel": "semidamp.restrictors",
+    "series": "semidamp.restrictors",
+    "PeriodicSolution": "semidamp.solution",
+    "SolverReport": "semidamp.solution",
+    "CompiledShooting": "semidamp.solvers.compiled",
+    "Shooting": "semidamp.solvers",
+    "TimeMarching": "semidamp.solvers",
+    "ActiveValve": "semidamp.valve",
+}
+
+
+def __getattr__(name: str):
+    module = _PUBLIC.get(name)
+    if module is None:
+        raise AttributeError(f"module 'semidamp' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(list(globals()) + list(_PUBLIC))
 
 
 def sweep(study, out=None, workers=None, progress=False, solver=None, executor=None):
@@ -58,12 +102,5 @@ def optimize(problem, method=None):
 
     return run(problem, method)
 
-__all__ = [
-    "ActiveValve", "Analysis", "Case", "CircularOrifice", "ConstantActivity", "ConvergenceError",
-    "DamperGeometry", "Fluid", "HarmonicMotion", "Harmonics", "IncompressibleDamper", "InputError",
-    "LaminarTurbulent", "MultiharmonicActivity", "MultiharmonicMotion", "Parallel", "PeriodicSolution",
-    "PiecewiseCubicActivity", "PolynomialLaw", "Pseudosection", "RationalPolynomialLaw", "ReliefValve",
-    "Result", "SampledMotion", "SaturatedActivity", "Series", "Shooting", "SingleHarmonicActivity",
-    "SingleStateDamper", "SlotValve", "SolverReport", "Summary", "TimeMarching", "load_case",
-    "optimize", "parallel", "sensitivity", "series", "solve", "solve_many", "sweep",
-]
+
+__all__ = sorted([*_PUBLIC, "optimize", "sensitivity", "sweep"])

@@ -13,7 +13,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import brentq, minimize_scalar
 
 from semidamp.errors import InputError, require_finite
 
@@ -52,6 +51,8 @@ class AbstractActivity(ABC):
 
 
 def _sampled_extremes(function, samples: int) -> tuple[tuple[float, float], tuple[float, float]]:
+    from scipy.optimize import minimize_scalar  # imported here: scipy.optimize takes a third of a second
+
     psi = np.linspace(0.0, TWO_PI, samples, endpoint=False)
     values = function(psi)
     h = TWO_PI / samples
@@ -311,6 +312,8 @@ class SaturatedActivity(AbstractActivity):
 
     def kinks(self):
         """The inner activity's kinks and the azimuths where the clipping starts or ends."""
+        from scipy.optimize import brentq
+
         n = 4096
         psi = np.linspace(0.0, TWO_PI, n + 1)
         roots = [self.inner.kinks()]

@@ -16,7 +16,6 @@ from functools import cached_property
 from typing import Any
 
 import numpy as np
-from scipy.optimize import minimize_scalar
 
 from semidamp.solution import PeriodicSolution
 
@@ -88,6 +87,8 @@ def harmonics_of(quadrature: CycleQuadrature, name: str = "force", orders: int =
 
 def extreme(solution: PeriodicSolution, quadrature: CycleQuadrature, name: str, sign: float) -> tuple[float, float]:
     """(psi, value) of the maximum (sign=+1) or minimum (sign=-1) of output ``name``."""
+    from scipy.optimize import minimize_scalar  # imported here: scipy.optimize takes a third of a second
+
     values = quadrature.outputs[name]
     i = int(np.argmax(sign * values))
     psi = quadrature.psi
@@ -104,9 +105,22 @@ def extreme(solution: PeriodicSolution, quadrature: CycleQuadrature, name: str, 
     return float(res.x % TWO_PI), best
 
 
+#: Energy-identity terms of the damper models, in the order they are reported.
+ENERGY_TERMS = ("valve", "relief", "leakage", "check_valves", "friction", "stored")
+
+
 @dataclass
 class Summary:
-    """The numbers a damper engineer asks of a periodic solution (SI units)."""
+    """The numbers a damper engineer asks of a periodic solution (SI units).
+
+    ``energy`` holds the cycle integrals of every term of the energy identity (J):
+    ``dissipated`` (the valve's and every other dissipating element's, also given one by
+    one) and ``stored`` (compressibility, single-state model), ``work_per_cycle`` and the
+    identity's ``relative_residual``. The two-chamber model adds the extremes of the
+    chamber pressures (Pa absolute); a relief valve the fraction of the cycle it is open;
+    an actuator the fraction it spends rate- or position-saturated (None where the part is
+    absent).
+    """
 
     peak_force: float
     max_force: float
@@ -115,9 +129,13 @@ class Summary:
     azimuth_min_deg: float
     work_per_cycle: float
     energy: dict[str, float]
-    flow_balance_residual: float
+    flow_balance_residual: float | None
     harmonics: Harmonics
     solver: Any
+    chamber_pressure_min: float | None = None
+    chamber_pressure_max: float | None = None
+    relief_open_fraction: float | None = None
+    actuator_saturated_fraction: float | None = None
 
     @property
     def zero_level(self) -> float:
@@ -127,6 +145,12 @@ class Summary:
         rtol = getattr(self.solver, "rtol", float("nan"))
         factor = ZERO_FACTOR * rtol if np.isfinite(rtol) else 1e-9
         return float(factor * self.peak_force)
+
+    def values(self) -> np.ndarray:
+        """The finite-checkable numbers of the summary, for the solvers' own checks."""
+        return np.concatenate([[self.peak_force, self.max_force, self.min_force, self.work_per_cycle],
+                               self.harmonics.cos, self.harmonics.sin,
+                               [v for v in self.energy.values() if v is not None]])
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -138,13 +162,106 @@ class Summary:
             "work_per_cycle": self.work_per_cycle,
             "energy": dict(self.energy),
             "flow_balance_residual": self.flow_balance_residual,
+            "chamber_pressure_min": self.chamber_pressure_min,
+            "chamber_pressure_max": self.chamber_pressure_max,
+            "relief_open_fraction": self.relief_open_fraction,
+            "actuator_saturated_fraction": self.actuator_saturated_fraction,
             "harmonics": self.harmonics.to_list(),
             "solver": self.solver.to_dict(),
         }
 
 
+@dataclass
+class SignalSummary:
+    """What the compiled solver integrates for any model: the harmonics of some signals,
+    the cycle integrals (int over psi of the signal dpsi) of others and the extremes
+    (psi_min, min, psi_max, max; psi in rad) of others."""
+
+    harmonics: dict[str, Harmonics]
+    integrals: dict[str, float]
+    extremes: dict[str, tuple[float, float, float, float]]
+    solver: Any
+
+    @classmethod
+    def from_quadratures(cls, system, quad: np.ndarray, extremes: np.ndarray, integrated: int, orders: int,
+                         solver) -> SignalSummary:
+        names = system.signal_names
+        width = 2 * (integrated + 1)
+        harmonics = {}
+        for j, index in enumerate(system.harmonic_signals):
+            block = quad[j * width:(j + 1) * width]
+            cos = block[: integrated + 1] / np.pi
+            sin = block[integrated + 1:] / np.pi
+            cos[0] /= 2.0
+            sin[0] = 0.0
+            harmonics[names[index]] = Harmonics(np.arange(orders + 1), cos[: orders + 1], sin[: orders + 1])
+        base = len(system.harmonic_signals) * width
+        integrals = {names[index]: float(quad[base + j]) for j, index in enumerate(system.integral_signals)}
+        ext = {names[index]: tuple(float(v) for v in extremes[j]) for j, index in enumerate(system.extreme_signals)}
+        return cls(harmonics, integrals, ext, solver)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"harmonics": {k: h.to_list() for k, h in self.harmonics.items()}, "integrals": dict(self.integrals),
+                "extremes": {k: dict(zip(("psi_min", "min", "psi_max", "max"), v, strict=True))
+                             for k, v in self.extremes.items()},
+                "solver": self.solver.to_dict()}
+
+
+def energy_balance(work: float, terms: dict[str, float]) -> dict[str, float]:
+    """The energy identity: W_PC against the sum of its terms, with the relative residual
+    (only the work per cycle for a model without energy terms)."""
+    if not terms:
+        return {"work_per_cycle": work}
+    energy = {"dissipated": sum(v for k, v in terms.items() if k != "stored"), "stored": terms.get("stored", 0.0)}
+    energy.update({k: v for k, v in terms.items() if k != "stored"})
+    total = sum(terms.values())
+    energy["work_per_cycle"] = work
+    energy["relative_residual"] = abs(work - total) / max(abs(work), 1e-300)
+    return energy
+
+
+def damper_summary(signals: SignalSummary, model) -> Summary:
+    """The damper :class:`Summary` of a compiled solution's :class:`SignalSummary`."""
+    psi_min, f_min, psi_max, f_max = signals.extremes["force"]
+    integrals = signals.integrals
+    names = {"valve": "power_valve", "relief": "power_relief", "leakage": "power_leakage",
+             "check_valves": "power_check", "friction": "power_friction", "stored": "power_stored"}
+    terms = {key: integrals[name] for key, name in names.items() if name in integrals}
+    work = integrals["power_work"]
+    two = getattr(model, "two_chamber", False)
+    p_min = p_max = None
+    if two:
+        p_min = min(signals.extremes["pressure_1"][1], signals.extremes["pressure_2"][1])
+        p_max = max(signals.extremes["pressure_1"][3], signals.extremes["pressure_2"][3])
+    has_relief = getattr(model, "relief", None) is not None or _has_static_relief(model)
+    has_actuator = getattr(model, "actuator", None) is not None
+    return Summary(
+        peak_force=float(max(abs(f_max), abs(f_min))),
+        max_force=float(f_max),
+        min_force=float(f_min),
+        azimuth_max_deg=float(np.degrees(psi_max)),
+        azimuth_min_deg=float(np.degrees(psi_min)),
+        work_per_cycle=float(work),
+        energy=energy_balance(work, terms),
+        flow_balance_residual=None,
+        harmonics=signals.harmonics["force"],
+        solver=signals.solver,
+        chamber_pressure_min=p_min,
+        chamber_pressure_max=p_max,
+        relief_open_fraction=integrals["relief_open"] / TWO_PI if has_relief else None,
+        actuator_saturated_fraction=integrals["actuator_saturated"] / TWO_PI if has_actuator else None,
+    )
+
+
+def _has_static_relief(model) -> bool:
+    from semidamp.models.packing import relief_of
+
+    valve = getattr(model, "valve", None)
+    return valve is not None and relief_of(valve.restrictor) is not None
+
+
 class Analysis:
-    """Lazily computed analysis of one periodic solution."""
+    """Lazily computed analysis of one periodic solution (from its trajectory)."""
 
     def __init__(self, solution: PeriodicSolution, orders: int = 8) -> None:
         self.solution = solution
@@ -173,43 +290,27 @@ class Analysis:
 
     @cached_property
     def work_per_cycle(self) -> float:
-        """W_PC = closed integral of F_D dy_P = integral of F_D (dy_P/dpsi) dpsi, J."""
-        out = self.quadrature.outputs
-        rate = out["velocity"] / self.solution.model.angular_frequency
-        return self.quadrature.integral(out["force"] * rate)
+        return work_per_cycle_of(self.quadrature, self.solution.model.angular_frequency)
 
     @cached_property
     def energy(self) -> dict[str, float]:
-        """The energy identity W_PC = closed int dp Q_V dt + closed int dp Q_beta dt, J.
-
-        Q_beta comes from the derivative of the computed orbit, so the residual measures
-        how well the solution satisfies the state equation, not an algebraic identity.
-        """
-        terms = self.solution.model.energy_terms(self.quadrature.outputs)
-        omega = self.solution.model.angular_frequency
-        energy = {name: self.quadrature.integral(power) / omega for name, power in terms.items()}
-        total = sum(energy.values())
-        scale = max(abs(self.work_per_cycle), 1e-300)
-        energy["work_per_cycle"] = self.work_per_cycle
-        energy["relative_residual"] = abs(self.work_per_cycle - total) / scale
-        return energy
+        return energy_of(self.quadrature, self.solution.model, self.work_per_cycle)
 
     @cached_property
     def flow_balance_residual(self) -> float:
-        """RMS of Q_P - Q_beta - Q_V over the cycle divided by the RMS of Q_P.
-
-        An RMS, not a maximum: where dp crosses zero the sqrt law turns a pressure error
-        of 1e-10 of the scale into a visible flow error at a single point, although the
-        force there, and every cycle integral, is exact to tolerance.
-        """
-        out = self.quadrature.outputs
-        gap = out["flow_piston"] - out["flow_compressibility"] - out["flow_valve"]
-        rms_gap = self.quadrature.integral(gap**2)
-        rms_piston = self.quadrature.integral(out["flow_piston"] ** 2)
-        return float(np.sqrt(rms_gap / max(rms_piston, 1e-300)))
+        return flow_balance_of(self.quadrature)
 
     def summary(self) -> Summary:
         (psi_max, f_max), (psi_min, f_min) = self.max, self.min
+        model = self.solution.model
+        out = self.quadrature.outputs
+        p_min = p_max = None
+        if getattr(model, "two_chamber", False):
+            chamber = [extreme(self.solution, self.quadrature, name, sign)[1]
+                       for name in ("pressure_1", "pressure_2") for sign in (-1.0, 1.0)]
+            p_min, p_max = min(chamber[0], chamber[2]), max(chamber[1], chamber[3])
+        relief = fraction_of(self.quadrature, "relief_open") if "relief_open" in out else None
+        saturated = fraction_of(self.quadrature, "actuator_saturated") if "actuator_saturated" in out else None
         return Summary(
             peak_force=self.peak_force,
             max_force=f_max,
@@ -221,7 +322,55 @@ class Analysis:
             flow_balance_residual=self.flow_balance_residual,
             harmonics=self.harmonics,
             solver=self.solution.report,
+            chamber_pressure_min=p_min,
+            chamber_pressure_max=p_max,
+            relief_open_fraction=relief if (getattr(model, "relief", None) or _has_static_relief(model)) else None,
+            actuator_saturated_fraction=saturated if getattr(model, "actuator", None) is not None else None,
         )
+
+
+def work_per_cycle_of(quadrature: CycleQuadrature, omega: float) -> float:
+    """W_PC = closed integral of F_D dy_P = integral of F_D (dy_P/dpsi) dpsi, J."""
+    out = quadrature.outputs
+    return quadrature.integral(out["force"] * out["velocity"] / omega)
+
+
+def energy_of(quadrature: CycleQuadrature, model, work: float) -> dict[str, float]:
+    """The energy identity W_PC = sum of the cycle integrals of the model's energy terms
+    (e.g. closed int dp Q_V dt + closed int dp Q_beta dt, the paper's Sec. V.B).
+
+    The terms come from the computed orbit (Q_beta from its derivative for the single-state
+    model), so the residual measures how well the solution satisfies the state equation,
+    not an algebraic identity.
+    """
+    terms = model.energy_terms(quadrature.outputs)
+    omega = model.angular_frequency
+    integrals = {name: quadrature.integral(power) / omega for name, power in terms.items()}
+    if integrals and set(integrals) <= {"dissipated", "stored"}:  # the NumPy models' two terms
+        integrals = {"valve": integrals.get("dissipated", 0.0), "stored": integrals.get("stored", 0.0)}
+    return energy_balance(work, integrals)
+
+
+def flow_balance_of(quadrature: CycleQuadrature) -> float | None:
+    """RMS of Q_P - Q_beta - Q_V over the cycle divided by the RMS of Q_P (None for a
+    model without these flows).
+
+    An RMS, not a maximum: where dp crosses zero the sqrt law turns a pressure error
+    of 1e-10 of the scale into a visible flow error at a single point, although the
+    force there, and every cycle integral, is exact to tolerance.
+    """
+    out = quadrature.outputs
+    if not {"flow_piston", "flow_compressibility", "flow_valve"} <= set(out):
+        return None
+    gap = out["flow_piston"] - out["flow_compressibility"] - out["flow_valve"]
+    rms_gap = quadrature.integral(gap**2)
+    rms_piston = quadrature.integral(out["flow_piston"] ** 2)
+    return float(np.sqrt(rms_gap / max(rms_piston, 1e-300)))
+
+
+def fraction_of(quadrature: CycleQuadrature, name: str) -> float:
+    """The fraction of the cycle where an indicator output (0 or 1) is 1."""
+    return quadrature.integral(quadrature.outputs[name]) / TWO_PI
 
 
 def loop_area(x: np.ndarray, y: np.ndarray) -> float:

@@ -29,8 +29,9 @@ from semidamp.activity import (
 )
 from semidamp.errors import InputError, shown, suggest
 from semidamp.excitation import AbstractExcitation, HarmonicMotion, MultiharmonicMotion, SampledMotion
-from semidamp.models import AbstractDamperModel, IncompressibleDamper, SingleStateDamper
+from semidamp.models import AbstractDamperModel, HydraulicDamper, IncompressibleDamper, SingleStateDamper
 from semidamp.params import DamperGeometry, Fluid
+from semidamp.parts import ACTUATOR_KINDS, Actuator, DynamicRelief, Friction, Replenishment
 from semidamp.restrictors import (
     AbstractRestrictor,
     CircularOrifice,
@@ -38,6 +39,7 @@ from semidamp.restrictors import (
     Pseudosection,
     RationalPolynomialLaw,
     ReliefValve,
+    ReynoldsOrifice,
     SlotValve,
     parallel,
 )
@@ -70,9 +72,12 @@ MIN_COMPRESSIBILITY = 1e-12
 #: Every key a case file may hold: table -> key -> Key.
 SCHEMA: dict[str, dict[str, Key]] = {
     "damper": {
+        "model": Key(str, "single-state"),
         "piston_area": Key(NUMBER, 0.0035, "m^2", 1e-6, 1.0),
         "chamber_volume": Key(NUMBER, 3.0e-4, "m^3", 1e-8, 1.0),
         "volume_ratio": Key(NUMBER, 1.0, "", 0.01, 100.0),
+        "charge_pressure": Key(NUMBER, 3.0e6, "Pa", 1e3, 1e9),
+        "leakage": Key(NUMBER, 0.0, "m^3/(s Pa)", 0.0, 1e-6),
     },
     "fluid": {
         # 0 selects the incompressible model; otherwise a bulk modulus of 1 MPa to 1 TPa
@@ -80,6 +85,10 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "bulk_modulus": Key(NUMBER, None, "Pa", 1e6, 1e12),
         "density": Key(NUMBER, 820.0, "kg/m^3", 1.0, 2e4),
         "viscosity": Key(NUMBER, 0.03, "Pa s", 1e-6, 1e3),
+        "air_fraction": Key(NUMBER, 0.0, "", 0.0, 10.0),
+        "polytropic_index": Key(NUMBER, 1.0, "", 1.0, 1.4),
+        "atmospheric_pressure": Key(NUMBER, 101325.0, "Pa", 1e3, 1e7),
+        "min_pressure": Key(NUMBER, 1.0, "Pa", 1e-3, 1e8),
     },
     "valve": {
         "kind": Key(str, "slot"),
@@ -98,12 +107,38 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "exponent": Key(NUMBER, 2.0, "", 0.0, 3.0),
         "coefficients": Key(LIST, None, "", 0.0, 1e25),
         "exponents": Key(LIST, None, "", 0.0, 3.0),
+        "transition": Key(str, "none"),
+        "critical_reynolds": Key(NUMBER, 1000.0, "", 1.0, 1e6),
     },
     "relief": {
+        "model": Key(str, "static"),
         "max_area": Key(NUMBER, None, "m^2", 1e-9, 1.0),
         "crack_pressure": Key(NUMBER, None, "Pa", 1e3, 1e9),
         "full_open_pressure": Key(NUMBER, None, "Pa", 1e3, 1e9),
         "discharge_coefficient": Key(NUMBER, 0.65, "", 0.01, 1.0),
+        "mass": Key(NUMBER, None, "kg", 0.0, 10.0),
+        "damping_ratio": Key(NUMBER, 0.5, "", 0.0, 10.0),
+        "seat_diameter": Key(NUMBER, None, "m", 1e-4, 0.1),
+    },
+    "replenishment": {
+        "pressure": Key(NUMBER, None, "Pa", 1e3, 1e9),
+        "crack_pressure": Key(NUMBER, 0.0, "Pa", 0.0, 1e8),
+        "area": Key(NUMBER, 1e-5, "m^2", 1e-9, 1.0),
+        "discharge_coefficient": Key(NUMBER, 0.65, "", 0.01, 1.0),
+    },
+    "actuator": {
+        "kind": Key(str, "first-order"),
+        "bandwidth": Key(NUMBER, None, "Hz", 1e-2, 1e6),
+        "natural_frequency": Key(NUMBER, None, "Hz", 1e-2, 1e6),
+        "damping_ratio": Key(NUMBER, 0.7, "", 1e-3, 10.0),
+        "rate_limit": Key(NUMBER, None, "1/s", 1e-3, 1e9),
+        "minimum": Key(NUMBER, None, "", -100.0, 100.0),
+        "maximum": Key(NUMBER, None, "", -100.0, 100.0),
+    },
+    "friction": {
+        "coulomb": Key(NUMBER, 0.0, "N", 0.0, 1e7),
+        "viscous": Key(NUMBER, 0.0, "N s/m", 0.0, 1e9),
+        "smoothing_velocity": Key(NUMBER, 1e-3, "m/s", 1e-7, 10.0),
     },
     "excitation": {
         "kind": Key(str, "harmonic"),
@@ -147,8 +182,10 @@ SCHEMA: dict[str, dict[str, Key]] = {
 }
 
 VALVE_KINDS = {
-    "slot": {"discharge_coefficient", "width", "opening", "diameter", "length", "laminar"},
-    "orifice": {"discharge_coefficient", "width", "opening", "diameter", "length", "laminar"},
+    "slot": {"discharge_coefficient", "width", "opening", "diameter", "length", "laminar", "transition",
+             "critical_reynolds"},
+    "orifice": {"discharge_coefficient", "width", "opening", "diameter", "length", "laminar", "transition",
+                "critical_reynolds"},
     "pseudosection": {"control_table", "pseudosection_table", "control", "u_min", "u_max"},
     "polynomial": {"coefficient", "exponent"},
     "rational": {"coefficients", "exponents"},
@@ -166,6 +203,9 @@ EXCITATION_KINDS = {
     "sampled": {"file", "frequency"},
 }
 MULTIHARMONIC_FORMS = ("normalized", "absolute", "amplitude-phase")
+TRANSITIONS = ("none", "reynolds")
+RELIEF_MODELS = ("static", "dynamic")
+DAMPER_MODELS = ("single-state", "two-chamber")
 
 
 def _type_name(kind: Any) -> str:
@@ -274,7 +314,9 @@ def build_fluid(spec) -> Fluid:
                 f"fluid.compressibility = {beta:g} 1/Pa is not allowed: it must be 0 (the incompressible model) "
                 f"or in [{MIN_COMPRESSIBILITY:g}, {SCHEMA['fluid']['compressibility'].high:g}] 1/Pa."
             )
-    return Fluid(beta, _get(spec, "fluid", "density"), _get(spec, "fluid", "viscosity"))
+    return Fluid(beta, _get(spec, "fluid", "density"), _get(spec, "fluid", "viscosity"),
+                 _get(spec, "fluid", "air_fraction"), _get(spec, "fluid", "polytropic_index"),
+                 _get(spec, "fluid", "atmospheric_pressure"), _get(spec, "fluid", "min_pressure"))
 
 
 def build_restrictor(spec, fluid: Fluid) -> AbstractRestrictor:
@@ -284,9 +326,22 @@ def build_restrictor(spec, fluid: Fluid) -> AbstractRestrictor:
     def g(key):
         return _get(spec, "valve", key)
 
-    if kind == "slot":
-        main: AbstractRestrictor = SlotValve(g("width"), g("opening"), g("discharge_coefficient"),
-                                             fluid.density, fluid.viscosity, g("length"), g("laminar"))
+    transition = g("transition")
+    if transition not in TRANSITIONS:
+        raise InputError(f"valve.transition = {transition!r} is unknown{suggest(str(transition), TRANSITIONS)}; "
+                         f"allowed: {', '.join(TRANSITIONS)}.")
+    if transition == "none" and "critical_reynolds" in spec.get("valve", {}):
+        raise InputError("valve.critical_reynolds applies with valve.transition = 'reynolds'.")
+    if transition == "reynolds":
+        if g("laminar"):
+            raise InputError("valve.laminar and valve.transition = 'reynolds' both model the laminar flow: choose one.")
+        length = g("opening") if kind == "slot" else g("diameter")
+        main: AbstractRestrictor = ReynoldsOrifice(length, g("width") if kind == "slot" else 0.0,
+                                                   g("discharge_coefficient"), fluid.density, fluid.viscosity,
+                                                   g("critical_reynolds"))
+    elif kind == "slot":
+        main = SlotValve(g("width"), g("opening"), g("discharge_coefficient"),
+                         fluid.density, fluid.viscosity, g("length"), g("laminar"))
     elif kind == "orifice":
         main = CircularOrifice(g("diameter"), g("discharge_coefficient"), fluid.density,
                                fluid.viscosity, g("length"), g("laminar"))
@@ -303,10 +358,13 @@ def build_restrictor(spec, fluid: Fluid) -> AbstractRestrictor:
         if g("coefficients") is None or g("exponents") is None:
             raise InputError("valve.kind = 'rational' needs valve.coefficients and valve.exponents.")
         main = RationalPolynomialLaw(tuple(g("coefficients")), tuple(g("exponents")))
-    if "relief" in spec:
+    if "relief" in spec and not _dynamic_relief(spec):
         missing = [k for k in ("max_area", "crack_pressure", "full_open_pressure") if k not in spec["relief"]]
         if missing:
             raise InputError(f"[relief] needs {', '.join('relief.' + k for k in missing)}.")
+        for key in ("seat_diameter", "damping_ratio"):
+            if key in spec["relief"]:
+                raise InputError(f"relief.{key} belongs to relief.model = 'dynamic'.")
         relief = ReliefValve(_get(spec, "relief", "max_area"), _get(spec, "relief", "crack_pressure"),
                              _get(spec, "relief", "full_open_pressure"),
                              _get(spec, "relief", "discharge_coefficient"), fluid.density)
@@ -390,6 +448,68 @@ def build_excitation(spec, base_dir: Path | None) -> AbstractExcitation:
     return SampledMotion.from_csv(path, table.get("frequency"))
 
 
+def _dynamic_relief(spec) -> bool:
+    """relief.model = 'dynamic' with a mass > 0 (a massless poppet is the static valve)."""
+    table = spec.get("relief", {})
+    model = table.get("model", "static")
+    if model not in RELIEF_MODELS:
+        raise InputError(f"relief.model = {model!r} is unknown{suggest(str(model), RELIEF_MODELS)}; "
+                         f"allowed: {', '.join(RELIEF_MODELS)}.")
+    if model == "static":
+        for key in ("mass", "seat_diameter", "damping_ratio"):
+            if key in table:
+                raise InputError(f"relief.{key} belongs to relief.model = 'dynamic'.")
+        return False
+    return table.get("mass", 0.0) > 0.0
+
+
+def build_dynamic_relief(spec, fluid: Fluid) -> DynamicRelief | None:
+    if "relief" not in spec or not _dynamic_relief(spec):
+        return None
+    table = spec["relief"]
+    missing = [k for k in ("max_area", "crack_pressure", "full_open_pressure", "mass", "seat_diameter")
+               if k not in table]
+    if missing:
+        raise InputError(f"relief.model = 'dynamic' needs {', '.join('relief.' + k for k in missing)}.")
+    return DynamicRelief(table["max_area"], table["crack_pressure"], table["full_open_pressure"], table["mass"],
+                         table["seat_diameter"], _get(spec, "relief", "damping_ratio"),
+                         _get(spec, "relief", "discharge_coefficient"), fluid.density)
+
+
+def build_actuator(spec) -> Actuator | None:
+    if "actuator" not in spec:
+        return None
+    table = spec["actuator"]
+    kind = _kind(spec, "actuator", {k: None for k in ACTUATOR_KINDS})
+    own = {"first-order": {"bandwidth"}, "second-order": {"natural_frequency", "damping_ratio"}}[kind]
+    common = {"rate_limit", "minimum", "maximum"}
+    _only(spec, "actuator", own | common, kind)
+    needed = "bandwidth" if kind == "first-order" else "natural_frequency"
+    if needed not in table:
+        raise InputError(f"actuator.kind = '{kind}' needs actuator.{needed} (Hz).")
+    return Actuator(kind, bandwidth=table.get("bandwidth", np.inf), natural_frequency=table.get("natural_frequency",
+                    np.inf), damping_ratio=_get(spec, "actuator", "damping_ratio"),
+                    rate_limit=table.get("rate_limit", np.inf), minimum=table.get("minimum", -np.inf),
+                    maximum=table.get("maximum", np.inf))
+
+
+def build_replenishment(spec, fluid: Fluid) -> Replenishment | None:
+    if "replenishment" not in spec:
+        return None
+    if "pressure" not in spec["replenishment"]:
+        raise InputError("[replenishment] needs replenishment.pressure (Pa absolute, the compensator's).")
+    return Replenishment(spec["replenishment"]["pressure"], _get(spec, "replenishment", "crack_pressure"),
+                         _get(spec, "replenishment", "area"), _get(spec, "replenishment", "discharge_coefficient"),
+                         fluid.density)
+
+
+def build_friction(spec) -> Friction | None:
+    if "friction" not in spec:
+        return None
+    return Friction(_get(spec, "friction", "coulomb"), _get(spec, "friction", "viscous"),
+                    _get(spec, "friction", "smoothing_velocity"))
+
+
 def build_solver(spec) -> AbstractPeriodicSolver:
     table = spec.get("solver", {})
     method = _get(spec, "solver", "method")
@@ -420,13 +540,35 @@ class Case:
     points: int = 361
     mapping: dict[str, dict[str, Any]] = field(default_factory=dict)
     name: str = "case"
+    chambers: str = "single-state"
+    actuator: Actuator | None = None
+    relief: DynamicRelief | None = None
+    replenishment: Replenishment | None = None
+    friction: Friction | None = None
     _model: AbstractDamperModel | None = field(default=None, repr=False, compare=False)
 
+    @property
+    def plain(self) -> bool:
+        """The paper's model: a single state, no actuator, no dynamic parts, no friction."""
+        return (self.chambers == "single-state" and self.actuator is None and self.relief is None
+                and self.replenishment is None and self.friction is None and self.geometry.leakage == 0.0)
+
     def model(self) -> AbstractDamperModel:
-        """The state equation: compressible (Eq. 16) or, for beta0 = 0, memoryless (Eq. 8)."""
+        """The state equation: the memoryless damper for beta0 = 0 (Eq. 8), the paper's
+        single-state damper (Eq. 16, the NumPy implementation), or the hydraulic damper of
+        the real device's parts (two chambers, actuator, relief poppets, friction)."""
         if self._model is None:
-            cls = IncompressibleDamper if self.fluid.incompressible else SingleStateDamper
-            self._model = cls(self.geometry, self.fluid, self.valve, self.excitation)
+            if self.fluid.incompressible:
+                if not self.plain:
+                    raise InputError("fluid.compressibility = 0 (the memoryless model) cannot carry "
+                                     "damper.model = 'two-chamber', an [actuator], a dynamic relief valve, "
+                                     "[replenishment] or [friction]: give the fluid a compressibility.")
+                self._model = IncompressibleDamper(self.geometry, self.fluid, self.valve, self.excitation)
+            elif self.plain:
+                self._model = SingleStateDamper(self.geometry, self.fluid, self.valve, self.excitation)
+            else:
+                self._model = HydraulicDamper(self.geometry, self.fluid, self.valve, self.excitation, self.chambers,
+                                              self.actuator, self.relief, self.replenishment, self.friction)
         return self._model
 
     def with_values(self, changes: Mapping[str, Any]) -> Case:
@@ -472,8 +614,20 @@ def load_case(source: str | Path | Mapping[str, Any] | None = None, name: str | 
         mapping = source
     spec = validate_mapping(mapping)
     fluid = build_fluid(spec)
+    chambers = _get(spec, "damper", "model")
+    if chambers not in DAMPER_MODELS:
+        raise InputError(f"damper.model = {chambers!r} is unknown{suggest(str(chambers), DAMPER_MODELS)}; "
+                         f"allowed: {', '.join(DAMPER_MODELS)}.")
+    if chambers == "single-state":
+        for key in ("charge_pressure",):
+            if key in spec.get("damper", {}):
+                raise InputError(f"damper.{key} belongs to damper.model = 'two-chamber'.")
+        for key in ("air_fraction", "polytropic_index", "atmospheric_pressure", "min_pressure"):
+            if key in spec.get("fluid", {}):
+                raise InputError(f"fluid.{key} needs absolute chamber pressures: set damper.model = 'two-chamber'.")
     geometry = DamperGeometry(_get(spec, "damper", "piston_area"), _get(spec, "damper", "chamber_volume"),
-                              _get(spec, "damper", "volume_ratio"))
+                              _get(spec, "damper", "volume_ratio"), _get(spec, "damper", "charge_pressure"),
+                              _get(spec, "damper", "leakage"))
     restrictor = build_restrictor(spec, fluid)
     activity = build_activity(spec)
     parameter = spec.get("activity", {}).get("parameter", "")
@@ -485,6 +639,8 @@ def load_case(source: str | Path | Mapping[str, Any] | None = None, name: str | 
         raise InputError(f"output.harmonics = {harmonics} must be >= 0.")
     if points < 3:
         raise InputError(f"output.points = {points} must be >= 3.")
-    case = Case(geometry, fluid, valve, excitation, build_solver(spec), harmonics, points, spec, name or "case")
+    case = Case(geometry, fluid, valve, excitation, build_solver(spec), harmonics, points, spec, name or "case",
+                chambers, build_actuator(spec), build_dynamic_relief(spec, fluid), build_replenishment(spec, fluid),
+                build_friction(spec))
     case.model()  # checks the stroke against the chambers now, at the boundary
     return case

@@ -13,7 +13,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 from semidamp.errors import InputError, require_finite, require_positive
 
@@ -122,7 +121,7 @@ class SampledMotion(AbstractExcitation):
     azimuth: tuple[float, ...]
     samples: tuple[float, ...]
     frequency: float
-    _spline: CubicSpline = field(init=False, repr=False, compare=False)
+    _spline: object = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         require_positive("excitation.frequency", self.frequency, "Hz")
@@ -143,6 +142,8 @@ class SampledMotion(AbstractExcitation):
                     f"({y[-1]:g} m) differs from the one at 0 deg ({y[0]:g} m)."
                 )
             psi, y = psi[:-1], y[:-1]
+        from scipy.interpolate import CubicSpline
+
         knots = np.append(psi, psi[0] + TWO_PI)
         values = np.append(y, y[0])
         object.__setattr__(self, "_spline", CubicSpline(knots, values, bc_type="periodic"))

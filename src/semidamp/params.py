@@ -25,11 +25,15 @@ class DamperGeometry:
     piston_area: float = 0.0035  # m^2, A_P
     chamber_volume: float = 3.0e-4  # m^3, V01
     volume_ratio: float = 1.0  # V02 / V01, lambda
+    charge_pressure: float = 3.0e6  # Pa absolute, p0 of both chambers at y_P = 0 (two-chamber model)
+    leakage: float = 0.0  # m^3/(s Pa), laminar conductance between the chambers
 
     def __post_init__(self) -> None:
         require_positive("damper.piston_area", self.piston_area, "m^2")
         require_positive("damper.chamber_volume", self.chamber_volume, "m^3")
         require_positive("damper.volume_ratio", self.volume_ratio, "")
+        require_positive("damper.charge_pressure", self.charge_pressure, "Pa")
+        require_nonnegative("damper.leakage", self.leakage, "m^3/(s Pa)")
 
     @property
     def chamber_volume_2(self) -> float:
@@ -67,14 +71,24 @@ class Fluid:
     (paper Eq. 7); zero selects the incompressible, memoryless model (Eq. 8).
     """
 
-    compressibility: float = 1.39e-9  # 1/Pa, beta0
+    compressibility: float = 1.39e-9  # 1/Pa, beta0 (of the liquid, 1/E_l)
     density: float = 820.0  # kg/m^3, rho
     viscosity: float = 0.03  # Pa s, eta
+    air_fraction: float = 0.0  # gas-to-liquid volume ratio at atmospheric pressure (two-chamber model)
+    polytropic_index: float = 1.0  # n of the gas, 1 (isothermal) to 1.4 (adiabatic)
+    atmospheric_pressure: float = 101325.0  # Pa
+    min_pressure: float = 1.0  # Pa absolute: a chamber below it is an error
 
     def __post_init__(self) -> None:
         require_nonnegative("fluid.compressibility", self.compressibility, "1/Pa")
         require_positive("fluid.density", self.density, "kg/m^3")
         require_positive("fluid.viscosity", self.viscosity, "Pa s")
+        require_nonnegative("fluid.air_fraction", self.air_fraction, "")
+        require_positive("fluid.atmospheric_pressure", self.atmospheric_pressure, "Pa")
+        require_positive("fluid.min_pressure", self.min_pressure, "Pa")
+        n = self.polytropic_index
+        if not (isinstance(n, int | float) and 1.0 <= n <= 1.4):
+            raise InputError(f"fluid.polytropic_index = {n!r} is not allowed: it must be in [1, 1.4].")
 
     @property
     def bulk_modulus(self) -> float:
@@ -84,3 +98,21 @@ class Fluid:
     @property
     def incompressible(self) -> bool:
         return self.compressibility == 0.0
+
+    def modulus(self, pressure: np.ndarray | float) -> np.ndarray:
+        """E(P) in Pa of the liquid with its entrained air at absolute pressure P (Pa).
+
+        E = E_l (1 + r) / (1 + r E_l / (n P)) with r the gas-to-liquid volume ratio at P,
+        alpha (p_atm / P)^(1/n) exp((P - p_atm) / E_l): the exact modulus of a mixture of a
+        liquid of modulus E_l and a polytropic gas. MODEL.md writes r = alpha (p_atm/P)^(1/n),
+        which leaves out the liquid's own compression (a factor of at most 1.03 on r below
+        40 MPa, where r is anyway below 1e-4); with it, E and the density rho(P) are exactly
+        consistent (d rho / rho = dP / E), so the two-chamber model conserves mass to rounding.
+        """
+        p = np.asarray(pressure, dtype=float)
+        e_l = self.bulk_modulus
+        if self.air_fraction == 0.0:
+            return np.full(p.shape, e_l) if p.ndim else e_l
+        r = self.air_fraction * (self.atmospheric_pressure / p) ** (1.0 / self.polytropic_index) * np.exp(
+            (p - self.atmospheric_pressure) / e_l)
+        return e_l * (1.0 + r) / (1.0 + r * e_l / (self.polytropic_index * p))

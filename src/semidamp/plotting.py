@@ -75,7 +75,9 @@ def loops(results: Sequence, domain: str = "velocity", labels: Sequence[str] | N
 
 
 def _same(arrays: Sequence[np.ndarray]) -> bool:
-    return all(np.allclose(a, arrays[0], rtol=1e-12, atol=0.0) for a in arrays[1:])
+    """The curves agree to rounding (1e-9 of their largest value)."""
+    tolerance = 1e-9 * max(float(np.max(np.abs(a))) for a in arrays)
+    return all(np.allclose(a, arrays[0], rtol=0.0, atol=tolerance) for a in arrays[1:])
 
 
 def azimuth_history(results: Sequence, labels: Sequence[str], styles: Sequence[str] = ("--", "-"),

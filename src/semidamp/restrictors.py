@@ -20,7 +20,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.interpolate import PchipInterpolator
 
 from semidamp.errors import InputError, require_nonnegative, require_positive, suggest
 
@@ -225,6 +224,99 @@ class CircularOrifice(QuadraticLossLaw):
         return self.density / (2.0 * (self.discharge_coefficient * self.area) ** 2)
 
 
+# --------------------------------------------------------------------------- smooth transition
+@dataclass(frozen=True)
+class ReynoldsOrifice(AbstractRestrictor):
+    """A slot or circular orifice whose discharge coefficient follows the flow number, a
+    smooth laminar-turbulent transition (Wu, Burton, Schoenau's form):
+
+    ``Q = C_D,inf tanh(2 lambda / lambda_crit) A sqrt(2 |dp| / rho)``, ``lambda = (D_h/nu) sqrt(2 |dp| / rho)``,
+
+    nu = eta / rho. It is laminar (Q ~ dp) below lambda_crit and the turbulent orifice of
+    Eqs. 10-11 above, with no corner at dp = 0. ``width`` > 0 makes it a slot of opening
+    ``length`` (A = b x, D_h = 2 b x / (b + x)); ``width = 0`` a circular orifice of
+    diameter ``length`` (A = pi d^2 / 4, D_h = d).
+    """
+
+    length: float  # m: slot opening x_V or orifice diameter d_o
+    width: float = 0.0  # m: slot width b_V, 0 for a circular orifice
+    discharge_coefficient: float = 0.65
+    density: float = 820.0
+    viscosity: float = 0.03
+    critical_reynolds: float = 1000.0  # flow number lambda_crit
+    parameters = ("opening", "diameter", "discharge_coefficient", "width")
+
+    def __post_init__(self) -> None:
+        require_positive("valve.opening" if self.width else "valve.diameter", self.length, "m")
+        require_nonnegative("valve.width", self.width, "m")
+        require_positive("valve.discharge_coefficient", self.discharge_coefficient, "")
+        require_positive("valve.critical_reynolds", self.critical_reynolds, "")
+
+    def parameter(self, name: str) -> float:
+        if name in ("opening", "diameter"):
+            if (name == "opening") != (self.width > 0):
+                raise InputError(f"'{name}' is not a parameter of this {'slot' if self.width else 'orifice'}.")
+            return self.length
+        return super().parameter(name)
+
+    def with_parameter(self, name: str, value: ArrayLike) -> AbstractRestrictor:
+        if name in ("opening", "diameter"):
+            self.parameter(name)
+            name = "length"
+        changed = copy.copy(self)
+        object.__setattr__(changed, name, value)
+        return changed
+
+    @property
+    def area(self) -> ArrayLike:
+        return self.width * self.length if self.width else np.pi * self.length**2 / 4.0
+
+    @property
+    def hydraulic_diameter(self) -> ArrayLike:
+        return 2.0 * self.width * self.length / (self.width + self.length) if self.width else self.length
+
+    @property
+    def flow_constant(self) -> float:
+        """C_D sqrt(2/rho) in m^1.5/kg^0.5 (times A sqrt|dp| is the turbulent flow)."""
+        return self.discharge_coefficient * np.sqrt(2.0 / self.density)
+
+    @property
+    def transition_constant(self) -> float:
+        """2 sqrt(2/rho) / (nu lambda_crit): times D_h sqrt|dp| it is 2 lambda / lambda_crit."""
+        nu = self.viscosity / self.density
+        return 2.0 * np.sqrt(2.0 / self.density) / (nu * self.critical_reynolds)
+
+    def _parts(self, dp):
+        sign, mag = _signed(dp)
+        root = np.sqrt(mag)
+        k = self.flow_constant * self.area
+        g = self.transition_constant * self.hydraulic_diameter
+        return sign, mag, root, k, g
+
+    def flow(self, dp: ArrayLike) -> np.ndarray:
+        sign, _, root, k, g = self._parts(dp)
+        return sign * k * np.tanh(g * root) * root
+
+    def flow_derivative(self, dp: ArrayLike) -> np.ndarray:
+        _, mag, root, k, g = self._parts(dp)
+        th = np.tanh(g * root)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            first = np.where(mag > 0.0, th / (2.0 * np.where(mag > 0.0, root, 1.0)), 0.5 * g)
+        return k * (first + 0.5 * g * (1.0 - th * th))
+
+    def pressure_drop(self, q: ArrayLike) -> np.ndarray:
+        sign, mag = _signed(q)
+        # the flow at drop m is at least k g m (laminar, tanh x <= x) and at least k sqrt(m) tanh(.): a bracket
+        k = self.flow_constant * self.area
+        g = self.transition_constant * self.hydraulic_diameter
+        upper = np.maximum(mag / (k * g), (mag / (k * np.tanh(1.0))) ** 2 + 1.0 / g**2)
+        return sign * _invert_monotone(lambda m: np.abs(self.flow(m)), mag, upper)
+
+    def pressure_drop_derivative(self, q: ArrayLike) -> np.ndarray:
+        with np.errstate(divide="ignore"):
+            return 1.0 / self.flow_derivative(self.pressure_drop(q))
+
+
 # --------------------------------------------------------------------------- pseudosection
 @dataclass(frozen=True)
 class Pseudosection(AbstractRestrictor):
@@ -241,7 +333,7 @@ class Pseudosection(AbstractRestrictor):
     u_min: float | None = None
     u_max: float | None = None
     parameters = ("control",)
-    _interpolant: PchipInterpolator = field(init=False, repr=False, compare=False)
+    _interpolant: object = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         u = np.asarray(self.control_table, dtype=float)
@@ -262,6 +354,8 @@ class Pseudosection(AbstractRestrictor):
                 f"valve.u_min = {lo:g} and valve.u_max = {hi:g} must satisfy "
                 f"{u[0]:g} <= u_min < u_max <= {u[-1]:g} (the table's range)."
             )
+        from scipy.interpolate import PchipInterpolator
+
         object.__setattr__(self, "u_min", float(lo))
         object.__setattr__(self, "u_max", float(hi))
         object.__setattr__(self, "_interpolant", PchipInterpolator(u, a, extrapolate=False))

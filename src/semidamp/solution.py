@@ -11,12 +11,26 @@ import numpy as np
 TWO_PI = 2.0 * np.pi
 
 
+def floquet_multipliers(monodromy) -> tuple[tuple[float, float], ...]:
+    """Eigenvalues of a monodromy matrix as (re, im) pairs, largest modulus first."""
+    if monodromy is None:
+        return ()
+    values = np.linalg.eigvals(np.asarray(monodromy, dtype=float))
+    values = values[np.argsort(-np.abs(values), kind="stable")]
+    return tuple((float(v.real), float(v.imag)) for v in values)
+
+
 @dataclass(frozen=True)
 class SolverReport:
     """Outcome of a periodic solve.
 
     ``residual`` is the periodicity residual max|x(2 pi) - x(0)| relative to the state
     scale; ``nfev`` counts right-hand-side evaluations, ``periods`` integrated periods.
+    ``monodromy`` is the monodromy matrix d x(psi_0 + 2 pi) / d x(psi_0) of the orbit and
+    ``floquet_multipliers`` its eigenvalues (re, im), largest first: inside the unit circle
+    the orbit is stable, a multiplier 1 belongs to a conserved quantity. ``status`` is
+    ``"ok"``, ``"not-converged"`` or ``"invalid-input"`` (the solution left the model's
+    valid range, e.g. a chamber pressure below the floor).
     """
 
     method: str
@@ -30,9 +44,15 @@ class SolverReport:
     njev: int = 0
     integrator: str = ""
     rtol: float = float("nan")  # the integrator's relative tolerance
+    status: str = "ok"
+    monodromy: tuple[tuple[float, ...], ...] | None = None
+    floquet_multipliers: tuple[tuple[float, float], ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        out = asdict(self)
+        out["monodromy"] = None if self.monodromy is None else [list(row) for row in self.monodromy]
+        out["floquet_multipliers"] = [list(pair) for pair in self.floquet_multipliers]
+        return out
 
 
 class Trajectory:
@@ -40,12 +60,21 @@ class Trajectory:
 
     Breakpoints are the integrator's steps, which it shrank where the solution is
     least smooth (dp crossing zero), so quadrature per segment inherits its accuracy.
+    ``modes`` holds the discrete state of each piece (hybrid models), or None.
     """
 
-    def __init__(self, breakpoints: np.ndarray, pieces: list, n_states: int) -> None:
+    def __init__(self, breakpoints: np.ndarray, pieces: list, n_states: int, modes: list | None = None) -> None:
         self.breakpoints = np.asarray(breakpoints, dtype=float)
         self._pieces = pieces
         self.n_states = n_states
+        self._modes = modes
+
+    def modes(self, psi: np.ndarray) -> np.ndarray | None:
+        """The modes (n_modes, len(psi)) at azimuths psi, or None for a smooth model."""
+        if self._modes is None:
+            return None
+        seg = self._segments(np.mod(np.asarray(psi, dtype=float).ravel(), TWO_PI))
+        return np.stack([self._modes[j] for j in seg], axis=1)
 
     def _segments(self, psi: np.ndarray) -> np.ndarray:
         index = np.searchsorted(self.breakpoints, psi, side="right") - 1
@@ -121,7 +150,10 @@ class PeriodicSolution:
         psi = np.asarray(psi, dtype=float)
         if self.trajectory is None:
             return self.model.outputs(psi, None)
-        return self.model.outputs(psi, self.trajectory(psi), self.trajectory.derivative(psi))
+        modes = self.trajectory.modes(psi)
+        if modes is None:
+            return self.model.outputs(psi, self.trajectory(psi), self.trajectory.derivative(psi))
+        return self.model.outputs(psi, self.trajectory(psi), self.trajectory.derivative(psi), modes)
 
     def grid(self, points: int = 361, endpoint: bool = True) -> dict[str, np.ndarray]:
         """Outputs on a uniform azimuth grid over [0, 2 pi] (``endpoint`` closes loops)."""

@@ -70,7 +70,7 @@ def test_marching_from_zero_finds_the_same_orbit():
 
 def test_non_convergence_raises_by_default_and_is_reported_on_request():
     model = sd.load_case({"fluid": {"compressibility": 50 * 1.39e-9}}).model()
-    with pytest.raises(sd.ConvergenceError, match="Try increasing `max_periods`") as info:
+    with pytest.raises(sd.ConvergenceError, match="Raise solver.max_periods") as info:
         TimeMarching(start="zero", max_periods=1).solve(model)
     assert not info.value.report.converged
     outcome = Shooting(max_iterations=1, raise_on_failure=False).solve(model)

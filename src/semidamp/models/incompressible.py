@@ -10,7 +10,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import brentq
 
 from semidamp.errors import InputError
 from semidamp.excitation import AbstractExcitation
@@ -43,7 +42,7 @@ class IncompressibleDamper(AbstractDamperModel):
     def jacobian(self, psi, x):
         return np.zeros((0, 0))
 
-    def outputs(self, psi, x=None, dxdpsi=None):
+    def outputs(self, psi, x=None, dxdpsi=None, modes=None):
         psi = np.asarray(psi, dtype=float)
         y = self.excitation.displacement(psi)
         v = self.excitation.velocity(psi)
@@ -72,6 +71,8 @@ class IncompressibleDamper(AbstractDamperModel):
 
     def kinks(self):
         """Velocity reversals (v|v| and friction laws are not smooth there) and activity kinks."""
+        from scipy.optimize import brentq
+
         n = 4096
         psi = np.linspace(0.0, 2.0 * np.pi, n + 1)
         v = self.excitation.rate(psi)

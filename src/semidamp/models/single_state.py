@@ -10,7 +10,7 @@ reported as derived outputs (Sec. V.B).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -39,6 +39,7 @@ class SingleStateDamper(AbstractDamperModel):
     fluid: Fluid
     valve: ActiveValve
     excitation: AbstractExcitation
+    pressure_scale: float | None = None  # Pa; None: the quasi-static peak
     state_names = ("pressure_difference",)
     crossing_states = (0,)
 
@@ -47,12 +48,16 @@ class SingleStateDamper(AbstractDamperModel):
             raise InputError(
                 "SingleStateDamper needs fluid.compressibility > 0; use IncompressibleDamper for 0."
             )
+        if self.fluid.air_fraction > 0.0:
+            raise InputError("fluid.air_fraction needs absolute chamber pressures: set damper.model = 'two-chamber'.")
         self.geometry.check_stroke(*self.excitation.stroke())
-        psi = np.linspace(0.0, 2.0 * np.pi, 721)
-        if self.valve.restrictor.has_pressure_drop:
-            scale = float(np.max(np.abs(quasi_static_pressure(self.valve, self.geometry, self.excitation, psi))))
-        else:
-            scale = 0.0
+        scale = self.pressure_scale
+        if scale is None:
+            psi = np.linspace(0.0, 2.0 * np.pi, 721)
+            if self.valve.restrictor.has_pressure_drop:
+                scale = float(np.max(np.abs(quasi_static_pressure(self.valve, self.geometry, self.excitation, psi))))
+            else:
+                scale = 0.0
         object.__setattr__(self, "_scale", scale if scale > 0 else 1e6)
 
     def capacity_rate(self, psi) -> np.ndarray:
@@ -74,7 +79,25 @@ class SingleStateDamper(AbstractDamperModel):
         slope = float(self.valve.flow_derivative(dp_eval, psi))
         return np.array([[-float(self.capacity_rate(psi)) * slope / self.angular_frequency]])
 
-    def outputs(self, psi, x, dxdpsi=None):
+    def compiled(self):
+        """The same damper on the compiled kernels (:mod:`semidamp.models.damper_kernel`)."""
+        from semidamp.models.damper import HydraulicDamper
+
+        if not hasattr(self, "_compiled"):
+            kernel = HydraulicDamper(self.geometry, self.fluid, self.valve, self.excitation,
+                                     pressure_scale=self._scale)
+            object.__setattr__(self, "_compiled", kernel.compiled())
+        return self._compiled
+
+    def rescaled(self, solution, factor: float):
+        """This damper with its pressure scale from the solution's peak force, when the
+        quasi-static guess is off by more than ``factor`` (else None)."""
+        actual = solution.summary().peak_force / self.geometry.piston_area
+        if not np.isfinite(actual) or actual <= 0.0 or max(actual / self._scale, self._scale / actual) <= factor:
+            return None
+        return replace(self, pressure_scale=actual)
+
+    def outputs(self, psi, x, dxdpsi=None, modes=None):
         psi = np.asarray(psi, dtype=float)
         dp = np.asarray(x)[0]
         y = self.excitation.displacement(psi)

@@ -1,10 +1,13 @@
-"""The default solver: the compiled fast path where it applies, Newton shooting elsewhere."""
+"""The default solver: the compiled path for every model that has a compiled form,
+Newton shooting with SciPy for one that does not."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-from semidamp.models.base import AbstractDamperModel
+import numpy as np
+
+from semidamp.models.base import AbstractModel
 from semidamp.solution import PeriodicSolution
 from semidamp.solvers.base import AbstractPeriodicSolver
 from semidamp.solvers.shooting import Shooting
@@ -12,19 +15,20 @@ from semidamp.solvers.shooting import Shooting
 
 @dataclass(frozen=True)
 class AutoSolver(AbstractPeriodicSolver):
-    """:class:`~semidamp.solvers.compiled.CompiledShooting` for the single-state damper it
-    can pack, :class:`Shooting` (SciPy) otherwise; the report's ``method`` says which ran."""
+    """:class:`~semidamp.solvers.compiled.CompiledShooting` where the model compiles,
+    :class:`Shooting` (SciPy) otherwise; the report's ``method`` says which ran."""
 
     max_iterations: int = 30
     name: str = "auto"
 
-    def _solve(self, model: AbstractDamperModel) -> PeriodicSolution:
-        from semidamp.solvers.compiled import CompiledShooting, NotCompilable, pack
+    def _solve(self, model: AbstractModel, x0: np.ndarray | None = None) -> PeriodicSolution:
+        from semidamp.models.packing import NotCompilable
+        from semidamp.solvers.compiled import CompiledShooting
 
         common = {"rtol": self.rtol, "tolerance": self.tolerance, "raise_on_failure": False,
                   "max_iterations": self.max_iterations}
         try:
-            packed = pack(model)
+            model.compiled()
         except NotCompilable:
-            return Shooting(integrator=self.integrator, **common)._solve(model)
-        return CompiledShooting(**common).solve_packed(model, packed)
+            return Shooting(integrator=self.integrator, **common)._solve(model, x0)
+        return CompiledShooting(**common)._solve(model, x0)

@@ -1,221 +1,97 @@
-"""The fast path: the single-state damper packed into arrays and solved by compiled kernels.
+"""The compiled solver: any model with a compiled form (:meth:`AbstractModel.compiled`),
+solved by :mod:`semidamp.solvers.periodic` (Numba, cached on disk).
 
-:class:`CompiledShooting` covers the model, restrictors, activities and excitations of
-semidamp with :mod:`semidamp.solvers.kernels` (Numba, cached on disk). It returns the
-periodic state and the cycle summary (extremes, W_PC, energy terms, harmonics) without
-storing a trajectory; a trajectory for plots or arbitrary azimuths is integrated from the
-periodic state on demand. A restrictor network it cannot pack (a parallel group inside a
-series) raises :class:`NotCompilable`, and ``solve`` then falls back to :class:`Shooting`.
+It returns the periodic state, the monodromy matrix and the cycle summary (harmonics,
+integrals, extremes of the model's signals) without storing a trajectory; outputs at
+any azimuths are integrated from the periodic state on demand, on the same path.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from semidamp.activity import (
-    ConstantActivity,
-    MultiharmonicActivity,
-    PiecewiseCubicActivity,
-    SaturatedActivity,
-    SingleHarmonicActivity,
-)
-from semidamp.analysis import Harmonics, Summary
 from semidamp.errors import InputError
-from semidamp.excitation import HarmonicMotion, MultiharmonicMotion, SampledMotion
-from semidamp.models.single_state import SingleStateDamper
-from semidamp.restrictors import (
-    CircularOrifice,
-    LaminarTurbulent,
-    Parallel,
-    PolynomialLaw,
-    Pseudosection,
-    RationalPolynomialLaw,
-    ReliefValve,
-    Series,
-    SlotValve,
-)
-from semidamp.solution import PeriodicSolution, SolverReport
-from semidamp.solvers import kernels
+from semidamp.models.packing import NotCompilable
+from semidamp.solution import PeriodicSolution, SolverReport, floquet_multipliers
+from semidamp.solvers import integrator as it
+from semidamp.solvers import periodic as pr
 from semidamp.solvers.base import AbstractPeriodicSolver
-from semidamp.solvers.marching import TimeMarching
 
-TWO_PI = 2.0 * np.pi
-
-#: How D1 and D2 of a quadratic-loss law scale with each parameter: (e1, e2) in
-#: D1 ~ p^e1, D2 ~ p^e2 (slot: D2 = rho/(2 (C_D b x)^2), D1 = 12 eta l/(b x^3); orifice:
-#: D2 ~ (C_D d^2)^-2, D1 = 128 eta l/(pi d^4)).
-QUADRATIC_EXPONENTS = {
-    SlotValve: {"opening": (-3.0, -2.0), "width": (-1.0, -2.0), "discharge_coefficient": (0.0, -2.0),
-                "length": (1.0, 0.0)},
-    CircularOrifice: {"diameter": (-4.0, -4.0), "discharge_coefficient": (0.0, -2.0), "length": (1.0, 0.0)},
-    LaminarTurbulent: {"linear": (1.0, 0.0), "quadratic": (0.0, 1.0)},
-}
+TWO_PI = 2.0 * math.pi
 
 STATUS_MESSAGES = {
-    kernels.STEP_TOO_SMALL: "the step size fell below 1e-14 rad. Try a looser solver.rtol.",
-    kernels.TOO_MANY_STEPS: "more than max_steps steps in one period. Try increasing `max_steps`.",
-    kernels.NOT_FINITE: "the state became non-finite.",
+    it.STEP_TOO_SMALL: "the step size fell below 1e-14 rad: the solution has a feature the integrator cannot "
+                       "resolve. Check the inputs, or loosen solver.rtol.",
+    it.TOO_MANY_STEPS: "the integrator took more than {max_steps} steps in one period: the solution has "
+                       "features finer than solver.rtol can follow. Loosen solver.rtol or check the inputs.",
+    it.NOT_FINITE: "the state became non-finite (an input far outside the damper's range?).",
+    it.TOO_MANY_EVENTS: "more than {max_events} mode changes in one period: the solution chatters (a poppet or "
+                        "actuator hitting its stops again and again). Check their damping and stops.",
 }
-
-
-class NotCompilable(InputError):
-    """The model uses a construct the compiled kernels do not cover."""
-
-
-@dataclass(frozen=True)
-class PackedModel:
-    """A single-state damper as the flat arrays of :mod:`semidamp.solvers.kernels`."""
-
-    geo: np.ndarray
-    exc_kind: int
-    exc: np.ndarray
-    act: np.ndarray
-    elem: np.ndarray
-    branch_start: np.ndarray
-    terms: np.ndarray
-    kinks: np.ndarray
-    scale: float
-    x_guess: float
-
-
-def _pack_excitation(excitation) -> tuple[int, np.ndarray]:
-    if isinstance(excitation, HarmonicMotion):
-        return 0, np.array([0.0, 1.0, 0.0, excitation.amplitude])
-    if isinstance(excitation, MultiharmonicMotion):
-        n = len(excitation.cos)
-        return 0, np.concatenate([[excitation.mean, n], excitation.cos, excitation.sin])
-    if isinstance(excitation, SampledMotion):
-        spline = excitation._spline
-        n = spline.c.shape[1]
-        return 1, np.concatenate([[n, spline.x[0]], spline.x, spline.c[0], spline.c[1], spline.c[2], spline.c[3]])
-    raise NotCompilable(f"the compiled solver does not know the excitation {type(excitation).__name__}.")
-
-
-def _pack_activity(valve) -> np.ndarray:
-    activity = valve.activity
-    lower, upper = -np.inf, np.inf
-    if isinstance(activity, SaturatedActivity):
-        lower, upper, activity = activity.lower, activity.upper, activity.inner
-    own_reference = float(valve.restrictor.parameter(valve.parameter))
-    ratio = valve.reference / own_reference
-    head = [0.0, ratio, lower, upper]
-    if isinstance(activity, ConstantActivity):
-        return np.array(head + [activity.level])
-    if isinstance(activity, PiecewiseCubicActivity):
-        head[0] = 1.0
-        n = len(activity.azimuth)
-        return np.concatenate([head, [n], activity.azimuth, activity.perturbation])
-    if isinstance(activity, MultiharmonicActivity):
-        head[0] = 2.0
-        n = len(activity.cos)
-        return np.concatenate([head, [n], activity.cos, activity.sin])
-    if isinstance(activity, SingleHarmonicActivity):
-        # 1 + X cos(k psi + theta) = 1 + X cos(theta) cos(k psi) - X sin(theta) sin(k psi)
-        head[0] = 2.0
-        k = activity.order
-        cos, sin = np.zeros(k), np.zeros(k)
-        cos[k - 1] = activity.amplitude * np.cos(activity.offset)
-        sin[k - 1] = -activity.amplitude * np.sin(activity.offset)
-        return np.concatenate([head, [k], cos, sin])
-    raise NotCompilable(f"the compiled solver does not know the activity {type(activity).__name__}.")
-
-
-def _flatten(restrictor, kind) -> list:
-    if isinstance(restrictor, kind):
-        return _flatten(restrictor.first, kind) + _flatten(restrictor.second, kind)
-    return [restrictor]
-
-
-def _pack_network(restrictor, parameter: str, reference: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    rows: list[list[float]] = []
-    terms: list[float] = []
-    starts = [0]
-    for b, branch in enumerate(_flatten(restrictor, Parallel)):
-        leaves = _flatten(branch, Series)
-        for leaf in leaves:
-            if isinstance(leaf, Parallel | Series):
-                raise NotCompilable("the compiled solver packs parallel branches of series elements only.")
-            active = parameter in leaf.parameters
-            # with_parameter sets every leaf with this field to reference * p_bar: fold the
-            # leaf's own reference into its coefficient so a single scale drives them all.
-            rel = reference / float(getattr(leaf, parameter)) if active else 1.0
-            if type(leaf) in QUADRATIC_EXPONENTS:
-                e1, e2 = QUADRATIC_EXPONENTS[type(leaf)][parameter] if active else (0.0, 0.0)
-                d1, d2 = float(leaf.d1), float(leaf.d2)
-                rows.append([kernels.QUADRATIC, b, d1 * rel**e1, d2 * rel**e2, e1, e2, 0.0, 0.0])
-            elif isinstance(leaf, Pseudosection):
-                interp = leaf._interpolant
-                n = interp.c.shape[1]
-                offset = len(terms)
-                terms.extend(np.concatenate([interp.x, interp.c[0], interp.c[1], interp.c[2], interp.c[3]]))
-                control = float(leaf.control) * (rel if active else 1.0)
-                rows.append([kernels.PSEUDOSECTION, b, control, 1.0 if active else 0.0, offset, n, 0.0, 0.0])
-            elif isinstance(leaf, PolynomialLaw):
-                if leaf.exponent == 0.0:
-                    raise NotCompilable("a friction law has no flow function.")
-                rows.append([kernels.POLYNOMIAL, b, leaf.coefficient * (rel if active else 1.0), leaf.exponent,
-                             1.0 if active else 0.0, 0.0, 0.0, 0.0])
-            elif isinstance(leaf, RationalPolynomialLaw):
-                offset = len(terms)
-                for d, k in zip(leaf.coefficients, leaf.exponents, strict=True):
-                    terms.extend([d * leaf.scale * (rel if active else 1.0), k])
-                rows.append([kernels.RATIONAL, b, offset, len(leaf.coefficients), 1.0 if active else 0.0,
-                             0.0, 0.0, 0.0])
-            elif isinstance(leaf, ReliefValve):
-                if active or len(leaves) > 1:
-                    raise NotCompilable("a relief valve must be its own, passive, parallel branch.")
-                rows.append([kernels.RELIEF, b, leaf.max_area, leaf.crack_pressure, leaf.full_open_pressure,
-                             leaf.discharge_coefficient * np.sqrt(2.0 / leaf.density), 0.0, 0.0])
-            else:
-                raise NotCompilable(f"the compiled solver does not know the restrictor {type(leaf).__name__}.")
-        starts.append(len(rows))
-    return np.array(rows, dtype=float), np.array(starts, dtype=np.int64), np.array(terms + [0.0], dtype=float)
-
-
-def pack(model) -> PackedModel:
-    """The arrays of the kernels for a :class:`SingleStateDamper` (raises NotCompilable)."""
-    if not isinstance(model, SingleStateDamper):
-        raise NotCompilable(f"the compiled solver covers SingleStateDamper, not {type(model).__name__}.")
-    g, fl, valve = model.geometry, model.fluid, model.valve
-    omega = model.angular_frequency
-    geo = np.array([g.piston_area, g.chamber_volume, g.chamber_volume_2, fl.compressibility, omega,
-                    1.0 / fl.compressibility, 1.0 / omega])
-    exc_kind, exc = _pack_excitation(model.excitation)
-    act = _pack_activity(valve)
-    elem, starts, terms = _pack_network(valve.restrictor, valve.parameter, float(valve.restrictor.parameter(
-        valve.parameter)))
-    kinks = np.asarray(model.kinks(), dtype=float)
-    kinks = np.unique(kinks[(kinks > 0.0) & (kinks < TWO_PI)])
-    return PackedModel(geo, exc_kind, exc, act, elem, starts, terms, kinks, float(model.state_scale()[0]),
-                       float(model.initial_state()[0]))
 
 
 @dataclass
 class CompiledOutcome:
     """The numbers one compiled solve returns."""
 
-    periodic_state: float
-    iterations: int
-    residual: float
-    nfev: int
-    status: int
-    monodromy: float
+    periodic_state: np.ndarray
+    periodic_mode: np.ndarray
+    monodromy: np.ndarray
     quad: np.ndarray
     extremes: np.ndarray
-    counters: np.ndarray  # accepted steps, rejected steps, crossing trials, extremum trials
+    out: np.ndarray
+    counters: np.ndarray  # accepted steps, rejected steps, landing trials, extremum refinements
+
+    @property
+    def status(self) -> int:
+        return int(self.out[pr.OUT_STATUS])
+
+    @property
+    def iterations(self) -> int:
+        return int(self.out[pr.OUT_ITERATIONS])
+
+    @property
+    def residual(self) -> float:
+        return float(self.out[pr.OUT_RESIDUAL])
+
+    @property
+    def nfev(self) -> int:
+        return int(self.out[pr.OUT_NFEV])
+
+
+def settings(solver, system, orders: int) -> tuple[np.ndarray, ...]:
+    """(pi, pf, harm, integ, ext) arrays of :func:`semidamp.solvers.periodic.solve_periodic`."""
+    pi = np.zeros(pr.N_PI, dtype=np.int64)
+    pi[pr.PI_ORDERS] = orders
+    pi[pr.PI_HAS_JAC] = int(system.has_jacobian and system.kernels.jacobian is not None)
+    pi[pr.PI_RUN_IN] = system.run_in_switch
+    pi[pr.PI_MAX_STEPS] = solver.max_steps
+    pi[pr.PI_MAX_EVENTS] = solver.max_events
+    pi[pr.PI_MAX_ITERATIONS] = solver.max_iterations
+    pf = np.array([solver.rtol, solver.tolerance], dtype=float)
+    indices = [np.array(group, dtype=np.int64)
+               for group in (system.harmonic_signals, system.integral_signals, system.extreme_signals)]
+    return (pi, pf, *indices)
+
+
+def quadrature_size(system, orders: int) -> int:
+    return len(system.harmonic_signals) * 2 * (orders + 1) + len(system.integral_signals)
 
 
 @dataclass(frozen=True)
 class CompiledShooting(AbstractPeriodicSolver):
-    """Newton shooting with compiled DOP853 periods (see :mod:`semidamp.solvers.kernels`).
+    """Newton shooting with compiled DOP853 periods (see :mod:`semidamp.solvers.periodic`).
 
-    Same tolerances as :class:`Shooting`; ``orders`` is the highest harmonic integrated.
+    Same tolerances as :class:`~semidamp.solvers.shooting.Shooting`; ``orders`` is the
+    highest harmonic integrated, ``max_steps`` and ``max_events`` bound one period.
     """
 
     max_iterations: int = 30
-    max_steps: int = 1_000_000
+    max_steps: int = 200_000
+    max_events: int = 10_000
     orders: int = 8
     name: str = "compiled"
 
@@ -224,125 +100,159 @@ class CompiledShooting(AbstractPeriodicSolver):
         if self.integrator not in ("auto", "DOP853"):
             raise InputError("the compiled solver integrates with DOP853; solver.integrator must be auto or DOP853.")
 
-    def run(self, packed: PackedModel, orders: int | None = None, x0: float | None = None) -> CompiledOutcome:
-        n = self.orders if orders is None else orders
-        quad = np.zeros(2 * n + 6)
-        extremes = np.zeros(4)
-        info = np.zeros(7)
+    def run(self, system, x0=None, mode0=None, orders: int | None = None) -> CompiledOutcome:
+        """Solve a :class:`~semidamp.models.kernels.CompiledSystem`; returns the raw numbers."""
+        n = system.n_states
+        orders = self.orders if orders is None else orders
+        pi, pf, harm, integ, ext = settings(self, system, orders)
+        x0 = np.array(system.initial_state if x0 is None else x0, dtype=float)
+        if x0.shape != (n,):
+            raise InputError(f"the initial state must have {n} values ({', '.join(system.state_names)}), "
+                             f"got shape {x0.shape}.")
+        mode0 = np.array(system.initial_mode if mode0 is None else mode0, dtype=np.int64)
+        x_out = np.zeros(n)
+        mode_out = np.zeros_like(mode0)
+        monodromy = np.zeros((n, n))
+        quad = np.zeros(max(quadrature_size(system, orders), 1))
+        extremes = np.zeros((len(system.extreme_signals), 4))
+        out = np.zeros(pr.N_OUT)
         counters = np.zeros(4, dtype=np.int64)
-        kernels.solve_periodic(packed.x_guess if x0 is None else x0, self.rtol, self.rtol * packed.scale,
-                               self.tolerance, packed.scale, packed.geo, packed.exc_kind, packed.exc, packed.act,
-                               packed.elem, packed.branch_start, packed.terms, packed.kinks, n,
-                               self.max_iterations, self.max_steps, quad, extremes, info, counters)
-        extremes[0] %= TWO_PI
-        extremes[2] %= TWO_PI
-        return CompiledOutcome(float(info[0]), int(info[1]), float(info[2]), int(info[3]), int(info[4]),
-                               float(info[5]), quad, extremes, counters)
+        it.start_background_compile()  # before the kernels compile, on a cold cache
+        pr.solve_periodic(*system.kernels.functions(), system.params, x0, mode0, np.asarray(system.stops, float),
+                          pi, pf, np.asarray(system.state_scale, float), harm, integ, ext,
+                          np.asarray(system.signal_scale, float), np.array(system.switch_kinds, dtype=np.int64),
+                          np.asarray(system.switch_scale, float), np.asarray(system.invariant_scale, float),
+                          x_out, mode_out, monodromy, quad, extremes, out, counters)
+        return CompiledOutcome(x_out, mode_out, monodromy, quad, extremes, out, counters)
 
-    def report(self, outcome: CompiledOutcome) -> SolverReport:
-        converged = outcome.status == kernels.OK and outcome.residual <= self.tolerance
+    def report(self, outcome: CompiledOutcome, model) -> SolverReport:
+        status = outcome.status
+        converged = status == it.OK and outcome.residual <= self.tolerance
+        kind = "ok"
         if converged:
             message = (f"converged in {outcome.iterations} Newton iterations: periodicity residual "
                        f"{outcome.residual:.2e} of the state scale")
-        elif outcome.status != kernels.OK:
-            message = f"the compiled integrator failed: {STATUS_MESSAGES[outcome.status]}"
+        elif status == it.FAILED_SWITCH:
+            message = model.switch_message(int(outcome.out[pr.OUT_SWITCH]), float(outcome.out[pr.OUT_FAIL_PSI]))
+            kind = "invalid-input"
+        elif status in STATUS_MESSAGES:
+            message = "the compiled integrator failed: " + STATUS_MESSAGES[status].format(
+                max_steps=self.max_steps, max_events=self.max_events)
         else:
             message = (f"not converged after {outcome.iterations} Newton iterations: periodicity residual "
-                       f"{outcome.residual:.2e} > tolerance {self.tolerance:.1e}. Try increasing `max_iterations`.")
+                       f"{outcome.residual:.2e} > solver.tolerance = {self.tolerance:.1e}. Raise "
+                       f"solver.max_iterations (now {self.max_iterations}) or loosen solver.tolerance.")
+        monodromy = outcome.monodromy if np.all(np.isfinite(outcome.monodromy)) else None
         return SolverReport(self.name, converged, outcome.iterations, outcome.residual, self.tolerance,
-                            outcome.nfev, outcome.iterations, message, 0, "DOP853 (compiled)")
+                            outcome.nfev, outcome.iterations, message, int(outcome.out[pr.OUT_NJEV]),
+                            "DOP853 (compiled)", self.rtol, status=kind,
+                            monodromy=None if monodromy is None else tuple(map(tuple, monodromy)),
+                            floquet_multipliers=floquet_multipliers(monodromy))
 
-    def _solve(self, model) -> PeriodicSolution:
-        return self.solve_packed(model, pack(model))
+    def _solve(self, model, x0=None) -> PeriodicSolution:
+        system = model.compiled()
+        outcome = self.run(system, x0)
+        return CompiledSolution(model, self.report(outcome, model), system, outcome, self)
 
-    def solve_packed(self, model, packed: PackedModel) -> PeriodicSolution:
-        """Solve a model already packed by :func:`pack`."""
-        outcome = self.run(packed)
-        return CompiledSolution(model, self.report(outcome), packed, outcome, self.rtol)
-
-    def sample(self, packed: PackedModel, x0: float, psi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """dp and d dp/dpsi of the orbit through dp(0) = x0 at sorted azimuths psi in [0, 2 pi]."""
+    def sample(self, system, x0: np.ndarray, mode0: np.ndarray, psi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(states (N, m), signals (n_signals, m)) of the orbit through (x0, mode0) at psi = 0,
+        at azimuths psi in [0, 2 pi] (any order)."""
         psi = np.asarray(psi, dtype=float)
-        stops = np.unique(np.concatenate([packed.kinks, psi[(psi > 0.0) & (psi < TWO_PI)], [TWO_PI]]))
-        x = np.full(psi.size, np.nan)
-        dx = np.full(psi.size, np.nan)
-        kernels.integrate(x0, 0.0, 1e-2, self.rtol, self.rtol * packed.scale, 1e-12 * packed.scale, packed.geo,
-                          packed.exc_kind, packed.exc, packed.act, packed.elem, packed.branch_start, packed.terms,
-                          stops, False, 0, self.max_steps, np.zeros(6), np.zeros(4), psi, x, dx,
-                          np.zeros(4, dtype=np.int64))
-        if psi.size and psi[-1] == TWO_PI:
-            x[-1], dx[-1] = x[0], dx[0]  # the orbit is periodic: close it exactly
-        return x, dx
-
-
-def summary_from(outcome: CompiledOutcome, orders: int, report: SolverReport) -> Summary:
-    """The cycle summary of a compiled solve, in the conventions of :mod:`semidamp.analysis`."""
-    q = outcome.quad
-    k = np.arange(orders + 1)
-    cos = q[: orders + 1] / np.pi
-    sin = q[orders + 1 : 2 * orders + 2] / np.pi
-    cos[0] /= 2.0
-    sin[0] = 0.0
-    base = 2 * orders + 2
-    work, dissipated, stored = float(q[base]), float(q[base + 1]), float(q[base + 2])
-    psi_max, f_max, psi_min, f_min = outcome.extremes
-    energy = {
-        "dissipated": dissipated,
-        "stored": stored,
-        "work_per_cycle": work,
-        "relative_residual": abs(work - dissipated - stored) / max(abs(work), 1e-300),
-    }
-    return Summary(
-        peak_force=float(max(abs(f_max), abs(f_min))),
-        max_force=float(f_max),
-        min_force=float(f_min),
-        azimuth_max_deg=float(np.degrees(psi_max)),
-        azimuth_min_deg=float(np.degrees(psi_min)),
-        work_per_cycle=work,
-        energy=energy,
-        flow_balance_residual=None,
-        harmonics=Harmonics(k, cos, sin),
-        solver=report,
-    )
+        order = np.argsort(psi, kind="stable")
+        grid = np.ascontiguousarray(psi[order])
+        if grid.size and (grid[0] < 0.0 or grid[-1] > TWO_PI):
+            raise InputError("sample azimuths must lie in [0, 2 pi].")
+        n = system.n_states
+        grid_x = np.full((grid.size, n), np.nan)
+        grid_mode = np.zeros((grid.size, len(mode0)), dtype=np.int64)
+        grid_sig = np.full((grid.size, len(system.signal_names)), np.nan)
+        pi, pf, harm, integ, ext = settings(self, system, 0)
+        info = np.zeros(it.N_INFO)
+        pr.sample(*system.kernels.functions()[:5], system.params, np.asarray(x0, float), np.asarray(mode0, np.int64),
+                  np.asarray(system.stops, float), grid, pi, pf, np.asarray(system.state_scale, float), harm, integ,
+                  ext, np.asarray(system.signal_scale, float), np.array(system.switch_kinds, dtype=np.int64),
+                  np.asarray(system.switch_scale, float), grid_x, grid_mode, grid_sig, info, np.zeros(4, np.int64))
+        states = np.empty((n, grid.size))
+        signals = np.empty((len(system.signal_names), grid.size))
+        states[:, order] = grid_x.T
+        signals[:, order] = grid_sig.T
+        return states, signals
 
 
 class CompiledSolution(PeriodicSolution):
-    """A periodic solution found by the compiled solver.
+    """A periodic solution found by the compiled solver: the periodic state, modes and
+    monodromy matrix, the cycle integrals and extremes of the model's signals; outputs at
+    any azimuths are integrated from the periodic state on demand."""
 
-    Holds the periodic state and the kernel's cycle integrals; the dense trajectory (for
-    outputs at arbitrary azimuths) is integrated from the periodic state, one period with
-    SciPy's DOP853, on first use.
-    """
-
-    def __init__(self, model, report: SolverReport, packed: PackedModel, outcome: CompiledOutcome,
-                 rtol: float) -> None:
+    def __init__(self, model, report: SolverReport, system, outcome: CompiledOutcome, solver: CompiledShooting):
         super().__init__(model, None, report, self._integrate_trajectory)
-        self.packed = packed
+        self.system = system
         self.outcome = outcome
-        self.rtol = rtol
+        self.solver = solver
+
+    def _integrate_trajectory(self):
+        """A dense trajectory (SciPy DOP853, one period from the periodic state) for the
+        NumPy analysis of :mod:`semidamp.analysis`; the compiled results need none."""
+        if not self.report.converged:
+            return None
+        from semidamp.solvers.marching import TimeMarching
+
+        marching = TimeMarching(rtol=self.solver.rtol, tolerance=max(self.report.tolerance, 1e-12), max_periods=1,
+                                raise_on_failure=False, monodromy=False)
+        return marching.solve_from(self.model, self.periodic_state, self.periodic_mode).trajectory
 
     @property
     def periodic_state(self) -> np.ndarray:
-        return np.array([self.outcome.periodic_state])
+        return self.outcome.periodic_state.copy()
 
-    def _integrate_trajectory(self):
-        if not self.report.converged:
-            return None
-        marching = TimeMarching(rtol=self.rtol, tolerance=max(self.report.tolerance, 1e-12), max_periods=1,
-                                raise_on_failure=False)
-        return marching.solve_from(self.model, self.periodic_state).trajectory
+    @property
+    def periodic_mode(self) -> np.ndarray:
+        return self.outcome.periodic_mode.copy()
 
-    def summary(self, orders: int = 8) -> Summary:
-        integrated = (self.outcome.quad.size - 6) // 2
-        if orders <= integrated:
-            full = summary_from(self.outcome, integrated, self.report)
-            h = full.harmonics
-            full.harmonics = Harmonics(h.order[: orders + 1], h.cos[: orders + 1], h.sin[: orders + 1])
-            return full
-        solver = CompiledShooting(rtol=self.rtol, tolerance=self.report.tolerance, orders=orders)
-        return summary_from(solver.run(self.packed, orders, x0=self.outcome.periodic_state), orders, self.report)
+    def state(self, psi):
+        states, _ = self.solver.sample(self.system, self.outcome.periodic_state, self.outcome.periodic_mode,
+                                       np.atleast_1d(np.mod(psi, TWO_PI)))
+        return states
+
+    def outputs(self, psi) -> dict[str, np.ndarray]:
+        psi = np.asarray(psi, dtype=float)
+        flat = psi.ravel()
+        wrapped = np.where((flat >= 0.0) & (flat <= TWO_PI), flat, np.mod(flat, TWO_PI))
+        _, signals = self.solver.sample(self.system, self.outcome.periodic_state, self.outcome.periodic_mode,
+                                        wrapped)
+        out = {"azimuth": psi}
+        for name, values in zip(self.system.signal_names, signals, strict=True):
+            out[name] = values.reshape(psi.shape)
+        return out
 
     def grid(self, points: int = 361, endpoint: bool = True) -> dict[str, np.ndarray]:
-        psi = np.linspace(0.0, TWO_PI, points, endpoint=endpoint)
-        x, dx = CompiledShooting(rtol=self.rtol).sample(self.packed, self.outcome.periodic_state, psi)
-        return self.model.outputs(psi, x[np.newaxis], dx[np.newaxis])
+        return self.outputs(np.linspace(0.0, TWO_PI, points, endpoint=endpoint))
+
+    def signal_summary(self, orders: int | None = None):
+        """Harmonics, integrals and extremes of the model's signals (see :class:`SignalSummary`)."""
+        from semidamp.analysis import SignalSummary
+
+        outcome, integrated = self.outcome, self.solver.orders
+        if orders is not None and orders > integrated:
+            solver = CompiledShooting(rtol=self.solver.rtol, tolerance=self.solver.tolerance, orders=orders,
+                                      max_iterations=self.solver.max_iterations)
+            outcome = solver.run(self.system, self.outcome.periodic_state, self.outcome.periodic_mode)
+            integrated = orders
+        return SignalSummary.from_quadratures(self.system, outcome.quad, outcome.extremes, integrated,
+                                              orders if orders is not None else integrated, self.report)
+
+    def summary(self, orders: int = 8):
+        from semidamp.analysis import damper_summary
+
+        signals = self.signal_summary(orders)
+        if "force" not in self.system.signal_names:
+            return signals
+        return damper_summary(signals, self.model)
+
+
+def pack(model):
+    """The compiled form of a model (raises :class:`NotCompilable` when there is none)."""
+    try:
+        return model.compiled()
+    except AttributeError:
+        raise NotCompilable(f"{type(model).__name__} has no compiled form.") from None

@@ -1,8 +1,10 @@
-"""Shooting: Newton's method on the one-period map with the variational equation.
+"""Shooting: Newton's method on the one-period map.
 
-Find x0 with G(x0) = phi(x0) - x0 = 0, phi the map over one period. Its exact
-derivative is the monodromy matrix M = dphi/dx0, integrated alongside the state from
-dM/dpsi = J(psi, x) M, M(0) = I; the Newton step solves (M - I) dx = -G.
+Find x0 with G(x0) = phi(x0) - x0 = 0, phi the map over one period. Its derivative is
+the monodromy matrix M = dphi/dx0, integrated alongside the state from dM/dpsi = J M,
+M(0) = I, for a smooth model; for a hybrid model (poppets, actuator stops) it is taken by
+differences of the map. The Newton step solves (M - I) dx = -G, with the model's
+invariants C dx = -r appended where a conserved quantity makes M - I singular.
 """
 
 from __future__ import annotations
@@ -12,14 +14,26 @@ from dataclasses import dataclass
 import numpy as np
 
 from semidamp.errors import ConvergenceError, InputError
-from semidamp.models.base import AbstractDamperModel
-from semidamp.solution import PeriodicSolution, SolverReport
+from semidamp.models.base import AbstractModel
+from semidamp.models.kernels import EVENT
+from semidamp.solution import PeriodicSolution, SolverReport, floquet_multipliers
 from semidamp.solvers.base import AbstractPeriodicSolver
+
+
+def newton_step(monodromy, gap, residual, gradient, scale, invariant_scale) -> np.ndarray:
+    """(M - I) dx = -G and C dx = -r in scaled variables, by least squares."""
+    n = gap.size
+    system = (monodromy - np.eye(n)) * scale[None, :] / scale[:, None]
+    rhs = -gap / scale
+    if residual.size:
+        system = np.vstack([system, gradient * scale[None, :] / invariant_scale[:, None]])
+        rhs = np.concatenate([rhs, -residual / invariant_scale])
+    return np.linalg.lstsq(system, rhs, rcond=None)[0] * scale
 
 
 @dataclass(frozen=True)
 class Shooting(AbstractPeriodicSolver):
-    """Newton shooting from the model's quasi-static guess.
+    """Newton shooting from the model's quasi-static guess (or a given state).
 
     Converges in 2-3 iterations on the paper's cases (the map is strongly contracting);
     a failure to reach ``tolerance`` in ``max_iterations`` is reported, never hidden.
@@ -30,67 +44,94 @@ class Shooting(AbstractPeriodicSolver):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        if not (isinstance(self.max_iterations, int) and self.max_iterations >= 1):
+        if isinstance(self.max_iterations, bool) or not (isinstance(self.max_iterations, int)
+                                                         and self.max_iterations >= 1):
             raise InputError(f"solver.max_iterations = {self.max_iterations!r} must be an integer >= 1.")
 
-    def _solve(self, model: AbstractDamperModel) -> PeriodicSolution:
+    def monodromy_by_differences(self, model, x, mode, atol, method, base) -> tuple[np.ndarray, int]:
+        """M by forward differences of the period map (hybrid models), and the evaluations."""
+        scale = model.state_scale()
+        n = x.size
+        monodromy = np.empty((n, n))
+        nfev = 0
+        for j in range(n):
+            h = 1e-6 * max(abs(x[j]), scale[j])
+            shifted = x.copy()
+            shifted[j] += h
+            result = self.integrate_period(model, model.rhs_in_mode, shifted, atol, method, mode0=mode.copy())
+            monodromy[:, j] = (result.z_end - base) / h
+            nfev += result.nfev
+        return monodromy, nfev
+
+    def _solve(self, model: AbstractModel, x0: np.ndarray | None = None) -> PeriodicSolution:
         n = model.n_states
         method = self.choose_integrator(model)
         scale = model.state_scale()
-        atol = np.concatenate([self.rtol * scale, np.full(n * n, self.rtol)])
+        hybrid = EVENT in model.switch_kinds()
+        atol = self.rtol * scale if hybrid else np.concatenate([self.rtol * scale, np.full(n * n, self.rtol)])
 
-        def augmented(psi, z):
+        def augmented(psi, z, mode):
             x = z[:n]
             m = z[n:].reshape(n, n)
-            dx = model.rhs(psi, x)
-            dm = model.jacobian(psi, x) @ m
+            dx = model.rhs_in_mode(psi, x, mode)
+            dm = model.jacobian_in_mode(psi, x, mode) @ m
             return np.concatenate([dx, dm.ravel()])
 
-        def augmented_jac(psi, z):
+        def augmented_jac(psi, z, mode):
             # Block-diagonal approximation: enough for the implicit integrator's Newton.
-            jx = model.jacobian(psi, z[:n])
-            return np.kron(np.eye(n + 1), jx)
+            return np.kron(np.eye(n + 1), model.jacobian_in_mode(psi, z[:n], mode))
 
-        x = model.initial_state().astype(float)
+        x = (model.initial_state() if x0 is None else np.asarray(x0)).astype(float)
+        mode = model.initial_mode()
         nfev = njev = 0
         residual = np.inf
         result = None
+        monodromy = None
         iteration = 0
         try:
             while iteration < self.max_iterations:
                 iteration += 1
-                z0 = np.concatenate([x, np.eye(n).ravel()])
-                result = self.integrate_period(model, augmented, z0, atol, method, jac=augmented_jac)
+                if hybrid:
+                    result = self.integrate_period(model, model.rhs_in_mode, x, atol, method, mode0=mode.copy())
+                    x_end = result.z_end[:n]
+                    monodromy, evals = self.monodromy_by_differences(model, x, mode, atol, method, x_end)
+                    nfev += evals
+                else:
+                    z0 = np.concatenate([x, np.eye(n).ravel()])
+                    result = self.integrate_period(model, augmented, z0, atol, method, jac=augmented_jac,
+                                                   mode0=mode.copy())
+                    x_end = result.z_end[:n]
+                    monodromy = result.z_end[n:].reshape(n, n)
                 nfev += result.nfev
                 njev += result.njev
-                x_end = result.z_end[:n]
-                monodromy = result.z_end[n:].reshape(n, n)
                 g = x_end - x
+                invariants = model.invariants(0.0, x, mode)
                 residual = float(np.max(np.abs(g) / scale))
+                if invariants.size:
+                    residual = max(residual, float(np.max(np.abs(invariants) / model.invariant_scale())))
                 if residual <= self.tolerance:
                     break
-                try:
-                    step = np.linalg.solve(monodromy - np.eye(n), -g)
-                except np.linalg.LinAlgError:
-                    raise ConvergenceError(
-                        "the monodromy matrix has an eigenvalue 1: the orbit is not isolated. "
-                        "Use the marching solver."
-                    ) from None
+                gradient = model.invariant_gradient(0.0, x, mode) if invariants.size else np.empty((0, n))
+                step = newton_step(monodromy, g, invariants, gradient, scale, model.invariant_scale())
                 # Limit the step to the state scale: far from the orbit Newton can overshoot.
                 limit = np.max(np.abs(step) / scale)
                 x = x + (step if limit <= 1.0 else step / limit)
+                if result.mode_end is not None:
+                    mode = result.mode_end.copy()
         except ConvergenceError as exc:
             report = SolverReport(self.name, False, iteration, residual, self.tolerance, nfev,
-                                  iteration, str(exc), njev, method)
+                                  iteration, str(exc), njev, method, status="not-converged")
             return PeriodicSolution(model, None, report)
         converged = residual <= self.tolerance
         message = (
             f"converged in {iteration} Newton iterations: periodicity residual {residual:.2e} of the state scale"
             if converged
             else f"not converged after {iteration} Newton iterations: periodicity residual "
-            f"{residual:.2e} > tolerance {self.tolerance:.1e}. Try increasing `max_iterations` "
-            "or use the marching solver."
+            f"{residual:.2e} > solver.tolerance = {self.tolerance:.1e}. Raise solver.max_iterations, loosen "
+            "solver.tolerance or use the marching solver."
         )
         report = SolverReport(self.name, converged, iteration, residual, self.tolerance, nfev,
-                              iteration, message, njev, method)
+                              iteration, message, njev, method, status="ok" if converged else "not-converged",
+                              monodromy=tuple(map(tuple, monodromy)),
+                              floquet_multipliers=floquet_multipliers(monodromy))
         return PeriodicSolution(model, self.trajectory(result, n), report)

@@ -1,0 +1,207 @@
+"""The compiled form of a model: a few Numba functions with fixed signatures and a flat
+parameter array. The compiled solvers see only this, never a damper.
+
+A model written against this interface runs on the compiled path (and, through the same
+functions, on the SciPy reference path) without any change to the integrator:
+
+``rhs(psi, c, s, x, mode, p, f)``
+    dx/dpsi into ``f`` (state units per rad) at azimuth ``psi`` (rad), with ``c, s`` =
+    cos psi, sin psi (the integrator supplies them cheaply), state ``x`` (float64),
+    discrete modes ``mode`` (int64, e.g. a poppet seated or free) and parameters ``p``.
+``signals(psi, c, s, x, mode, p, out)``
+    Named outputs (force, pressures, powers, ...) into ``out``. The solver integrates the
+    harmonics of some, the cycle integrals of others and finds the extremes of others.
+``jacobian(psi, c, s, x, mode, p, J)`` (optional)
+    d(dx/dpsi)/dx into ``J`` (N x N); without it the solvers use finite differences.
+``switches(psi, c, s, x, mode, p, g)`` (optional)
+    Switching functions: where one changes sign the solution is not smooth (LAND: the
+    integrator ends a step exactly there), a mode changes (EVENT: it then calls
+    ``transition``), or the solution leaves its valid range (FAIL: the solve stops with a
+    message naming the switch). An EVENT or FAIL switch is positive while nothing happens.
+``transition(k, psi, c, s, x, mode, p)`` (optional)
+    What happens when EVENT switch ``k`` reaches zero: changes ``mode`` and ``x`` in place.
+``invariants(psi, c, s, x, mode, p, out)`` (optional)
+    Residuals of quantities the orbit must keep (a conserved mass minus its value); the
+    periodic solver adds them to Newton's equations, which are singular without them.
+
+Decorate each with :func:`rhs_kernel` (the rhs, signals, switches and invariants share
+one signature), :func:`jacobian_kernel` or :func:`transition_kernel`; they compile once
+and are cached on disk.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numba as nb
+import numpy as np
+from numba import types
+
+from semidamp.errors import InputError
+
+VECTOR = types.float64[::1]
+MODES = types.int64[::1]
+MATRIX = types.float64[:, ::1]
+RHS_SIGNATURE = types.void(types.float64, types.float64, types.float64, VECTOR, MODES, VECTOR, VECTOR)
+JACOBIAN_SIGNATURE = types.void(types.float64, types.float64, types.float64, VECTOR, MODES, VECTOR, MATRIX)
+TRANSITION_SIGNATURE = types.void(types.int64, types.float64, types.float64, types.float64, VECTOR, MODES,
+                                  VECTOR)
+RHS_TYPE = types.FunctionType(RHS_SIGNATURE)
+JACOBIAN_TYPE = types.FunctionType(JACOBIAN_SIGNATURE)
+TRANSITION_TYPE = types.FunctionType(TRANSITION_SIGNATURE)
+
+#: Options of every compiled function of semidamp: no GIL (solves run in parallel
+#: threads), cached on disk (a fresh process loads instead of compiling).
+JIT = {"nogil": True, "cache": True, "fastmath": False, "error_model": "numpy"}
+#: Options of compiled helpers only called from compiled code: without the wrappers that
+#: make a function callable from Python, each compiles in a fraction of the time; and
+#: without the runtime's reference counting (they allocate nothing), a call that LLVM does
+#: not inline costs a few nanoseconds instead of tens: every array argument would
+#: otherwise be counted up and down, atomically, at every call.
+INNER = dict(JIT, no_cpython_wrapper=True, no_cfunc_wrapper=True, _nrt=False)
+#: Helpers that allocate work arrays keep the reference counting.
+ALLOCATING = dict(JIT, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+#: The kernels themselves: callable from Python (the SciPy solvers use them) and from the
+#: solvers as first-class functions, without reference counting.
+KERNEL = dict(JIT, _nrt=False)
+
+#: Switch kinds (see the module docstring).
+LAND, EVENT, FAIL = 0, 1, 2
+
+
+class Kernel:
+    """A model function compiled for its one signature on first use (or loaded from the
+    cache), not at import: importing a model costs nothing, and a process that never
+    solves one never compiles it. Call it like the function; ``.dispatcher`` is the
+    compiled Numba dispatcher the solvers take as a first-class function."""
+
+    def __init__(self, function: Callable, signature) -> None:
+        self.function = function
+        self.signature = signature
+        self._dispatcher = None
+        self.__doc__ = function.__doc__
+        self.__name__ = function.__name__
+
+    @property
+    def dispatcher(self):
+        if self._dispatcher is None:
+            dispatcher = nb.njit(**KERNEL)(self.function)
+            dispatcher.compile(self.signature)
+            dispatcher.disable_compile()
+            self._dispatcher = dispatcher
+        return self._dispatcher
+
+    def __call__(self, *args):
+        return self.dispatcher(*args)
+
+
+def rhs_kernel(function: Callable) -> Kernel:
+    """A right-hand side, signals, switches or invariants function (compiled on first use)."""
+    return Kernel(function, RHS_SIGNATURE)
+
+
+def jacobian_kernel(function: Callable) -> Kernel:
+    """A Jacobian function (compiled on first use)."""
+    return Kernel(function, JACOBIAN_SIGNATURE)
+
+
+def transition_kernel(function: Callable) -> Kernel:
+    """A transition function (compiled on first use)."""
+    return Kernel(function, TRANSITION_SIGNATURE)
+
+
+def _compiled(function):
+    return function.dispatcher if isinstance(function, Kernel) else function
+
+
+@rhs_kernel
+def no_switches(psi, c, s, x, mode, p, out):  # pragma: no cover - compiled
+    """The stand-in for a model without switches or invariants (writes nothing)."""
+
+
+@jacobian_kernel
+def no_jacobian(psi, c, s, x, mode, p, jac):  # pragma: no cover - compiled
+    """The stand-in for a model without an analytic Jacobian (the solver differentiates)."""
+
+
+@transition_kernel
+def no_transition(k, psi, c, s, x, mode, p):  # pragma: no cover - compiled
+    """The stand-in for a model without modes."""
+
+
+@dataclass(frozen=True)
+class Kernels:
+    """The compiled functions of one model family (see the module docstring)."""
+
+    rhs: Callable
+    signals: Callable
+    jacobian: Callable | None = None
+    switches: Callable | None = None
+    transition: Callable | None = None
+    invariants: Callable | None = None
+
+    def functions(self) -> tuple:
+        """(rhs, jacobian, signals, switches, transition, invariants), compiled, with stand-ins."""
+        return tuple(_compiled(f) for f in (self.rhs, self.jacobian or no_jacobian, self.signals,
+                                            self.switches or no_switches, self.transition or no_transition,
+                                            self.invariants or no_switches))
+
+
+@dataclass(frozen=True)
+class CompiledSystem:
+    """One model as the compiled solvers take it: kernels, parameters and layout.
+
+    ``harmonic_signals`` get Fourier coefficients up to the solver's order,
+    ``integral_signals`` cycle integrals (int over psi in [0, 2 pi] of signal dpsi) and
+    ``extreme_signals`` their maximum and minimum over the cycle with the azimuth. Scales
+    give the typical magnitude of each state, signal and switch: absolute tolerances are
+    ``rtol`` times them. ``stops`` are azimuths in (0, 2 pi) every step ends on (kinks of
+    the inputs). ``run_in_switch`` is a LAND switch whose first crossing starts the
+    Newton window (passing a sqrt-law crossing wipes out a transient), or -1.
+    """
+
+    kernels: Kernels
+    params: np.ndarray
+    state_names: tuple[str, ...]
+    state_scale: np.ndarray
+    initial_state: np.ndarray
+    signal_names: tuple[str, ...]
+    signal_scale: np.ndarray
+    harmonic_signals: tuple[int, ...] = ()
+    integral_signals: tuple[int, ...] = ()
+    extreme_signals: tuple[int, ...] = ()
+    switch_kinds: tuple[int, ...] = ()
+    switch_scale: np.ndarray = field(default_factory=lambda: np.empty(0))
+    switch_names: tuple[str, ...] = ()
+    n_invariants: int = 0
+    invariant_scale: np.ndarray = field(default_factory=lambda: np.empty(0))
+    initial_mode: np.ndarray = field(default_factory=lambda: np.zeros(1, dtype=np.int64))
+    stops: np.ndarray = field(default_factory=lambda: np.empty(0))
+    run_in_switch: int = -1
+    has_jacobian: bool = False
+
+    def __post_init__(self) -> None:
+        n = len(self.state_names)
+        checks = [(self.state_scale, n, "state_scale"), (self.initial_state, n, "initial_state"),
+                  (self.signal_scale, len(self.signal_names), "signal_scale"),
+                  (self.switch_scale, len(self.switch_kinds), "switch_scale"),
+                  (self.invariant_scale, self.n_invariants, "invariant_scale")]
+        for array, size, name in checks:
+            if np.shape(array) != (size,):
+                raise InputError(f"CompiledSystem.{name} must have {size} values, got shape {np.shape(array)}.")
+        if n == 0:
+            raise InputError("a compiled system needs at least one state.")
+        for index in self.harmonic_signals + self.integral_signals + self.extreme_signals:
+            if not 0 <= index < len(self.signal_names):
+                raise InputError(f"signal index {index} is outside the {len(self.signal_names)} signals.")
+        object.__setattr__(self, "params", np.ascontiguousarray(self.params, dtype=np.float64))
+        object.__setattr__(self, "initial_mode", np.ascontiguousarray(np.atleast_1d(self.initial_mode),
+                                                                      dtype=np.int64))
+
+    @property
+    def n_states(self) -> int:
+        return len(self.state_names)
+
+    def signal_index(self, name: str) -> int:
+        return self.signal_names.index(name)

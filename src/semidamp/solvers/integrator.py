@@ -1,0 +1,983 @@
+"""The compiled integrator: one period of any model of :mod:`semidamp.models.kernels`.
+
+Explicit DOP853 with SciPy's tableau, error norm and dense output (the same numbers as
+``solve_ivp(method="DOP853")`` step for step), extended with what periodic damper
+problems need:
+
+- **stops**: steps end exactly on given azimuths (kinks of the inputs, 2 pi, output grids);
+- **switches**: after each step the model's switching functions are checked; where one
+  changed sign the crossing is located on the step's dense output, the step is taken
+  again with the length that ends on it (a full step, so its end has the method's
+  accuracy) and, for an EVENT switch, the model's transition is applied there;
+- **quadratures**: harmonics of some signals and cycle integrals of others are carried
+  through the same stages and error-controlled like states, each step adding at most
+  rtol x scale x h / 2 pi of error, so they have the method's order without any grid;
+- **extremes** of chosen signals, refined on the dense output of the steps next to the
+  largest and smallest samples;
+- **the variational equation** dPhi/dpsi = J Phi, for the monodromy matrix, by a
+  fourth-order Magnus step per integration step (two Gauss points, Hermite-interpolated
+  states); unlike the stages of an explicit method it stays stable where J is large
+  (a sqrt law near dp = 0), and an EVENT applies its saltation matrix to Phi.
+
+Everything is written for a handful of states; work arrays are allocated once per call.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import os
+import pathlib
+import subprocess
+import sys
+
+import numba as nb
+import numpy as np
+from numba import types
+
+from semidamp.models.kernels import ALLOCATING, EVENT, FAIL, INNER, JACOBIAN_TYPE, LAND, RHS_TYPE, TRANSITION_TYPE
+
+TWO_PI = 2.0 * math.pi
+
+
+def _dop853_tableau():
+    """SciPy's DOP853 coefficients, read from SciPy's own module file: importing it as
+    ``scipy.integrate._ivp.dop853_coefficients`` would first import all of
+    scipy.integrate (half a second), which the compiled path never uses."""
+    scipy_dir = pathlib.Path(importlib.util.find_spec("scipy").origin).parent
+    path = scipy_dir / "integrate" / "_ivp" / "dop853_coefficients.py"
+    spec = importlib.util.spec_from_file_location("semidamp._dop853_coefficients", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+_dop = _dop853_tableau()
+
+N_STAGES = _dop.N_STAGES  # 12
+N_EXTENDED = _dop.N_STAGES_EXTENDED  # 16
+A = np.ascontiguousarray(_dop.A)
+B = np.ascontiguousarray(_dop.B)
+C = np.ascontiguousarray(_dop.C)
+E3 = np.ascontiguousarray(_dop.E3)
+E5 = np.ascontiguousarray(_dop.E5)
+D = np.ascontiguousarray(_dop.D)
+
+SAFETY = 0.9
+MIN_FACTOR = 0.2
+MAX_FACTOR = 10.0
+ERROR_EXPONENT = -1.0 / 8.0  # DOP853's error estimator is of order 7
+PI_BETA = 0.04
+GAUSS = 0.5 / math.sqrt(3.0)  # Gauss-Legendre nodes 1/2 -+ GAUSS on [0, 1]
+
+# status codes
+OK, STEP_TOO_SMALL, TOO_MANY_STEPS, NOT_FINITE, FAILED_SWITCH, TOO_MANY_EVENTS, NOT_CONVERGED = range(7)
+
+# integer settings (``ci``)
+CI_ORDERS, CI_HAS_JAC, CI_VARIATIONAL, CI_STOP_SWITCH, CI_MAX_STEPS, CI_MAX_EVENTS = range(6)
+N_CI = 6
+# float settings (``cf``)
+CF_RTOL, CF_H0 = range(2)
+N_CF = 2
+# info (``info``)
+INFO_PSI, INFO_H, INFO_NFEV, INFO_STATUS, INFO_SWITCH, INFO_FAIL_PSI, INFO_EVENTS, INFO_NJEV = range(8)
+N_INFO = 8
+# counters
+COUNT_ACCEPTED, COUNT_REJECTED, COUNT_LANDINGS, COUNT_EXTREMA = range(4)
+
+
+@nb.njit(**INNER)
+def rotate(c0, s0, delta):
+    """(cos, sin) of psi0 + delta from c0 = cos psi0, s0 = sin psi0.
+
+    The stages of a step share its start's sine and cosine: for |delta| <= 0.5 the
+    rotation uses its Taylor series (truncation below 1e-21), several times cheaper than
+    two calls to the math library at every stage.
+    """
+    if abs(delta) > 0.5:
+        cd, sd = math.cos(delta), math.sin(delta)
+    else:
+        d2 = delta * delta
+        cd = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0 * (1.0 - d2 / 90.0 * (
+            1.0 - d2 / 132.0 * (1.0 - d2 / 182.0 * (1.0 - d2 / 240.0 * (1.0 - d2 / 306.0))))))))
+        sd = delta * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0 * (1.0 - d2 / 72.0 * (1.0 - d2 / 110.0 * (
+            1.0 - d2 / 156.0 * (1.0 - d2 / 210.0 * (1.0 - d2 / 272.0 * (1.0 - d2 / 342.0)))))))))
+    return c0 * cd - s0 * sd, s0 * cd + c0 * sd
+
+
+# ----------------------------------------------------------------------------- quadratures
+@nb.njit(**INNER)
+def quadrature_integrands(sig, c, s, harm, integ, n_orders, out):
+    """Integrands per dpsi of the quadratures: for each harmonic signal its value times
+    cos k psi and sin k psi, k = 0..n_orders, then each integral signal's value."""
+    width = 2 * (n_orders + 1)
+    for j in range(harm.size):
+        v = sig[harm[j]]
+        base = j * width
+        ck, sk = 1.0, 0.0
+        for k in range(n_orders + 1):
+            out[base + k] = v * ck
+            out[base + n_orders + 1 + k] = v * sk
+            ck, sk = ck * c - sk * s, sk * c + ck * s
+    base = harm.size * width
+    for j in range(integ.size):
+        out[base + j] = sig[integ[j]]
+
+
+@nb.njit(**INNER)
+def quadrature_tolerances(harm, integ, n_orders, sig_tol, out):
+    width = 2 * (n_orders + 1)
+    for j in range(harm.size):
+        for i in range(width):
+            out[j * width + i] = sig_tol[harm[j]]
+    base = harm.size * width
+    for j in range(integ.size):
+        out[base + j] = sig_tol[integ[j]]
+
+
+# ----------------------------------------------------------------------------- one step
+@nb.njit(**INNER)
+def dop853_step(rhs, signals, psi, c0, s0, x, f0, h, mode, p, K, xs, x_new, sig, QI, harm, integ, n_orders,
+                n_quad):
+    """One DOP853 step from (psi, x), f0 = f(psi, x): stages into K[0..12] (K[12] is f at
+    the end, FSAL), the new state into ``x_new`` and, when ``n_quad`` > 0, the quadrature
+    integrands of every stage into QI[0..12] (QI[0] must hold those at the start)."""
+    n = x.size
+    for i in range(n):
+        K[0, i] = f0[i]
+    for st in range(1, N_STAGES):
+        for i in range(n):
+            acc = 0.0
+            for j in range(st):
+                acc += A[st, j] * K[j, i]
+            xs[i] = x[i] + h * acc
+        cs, sn = rotate(c0, s0, C[st] * h)
+        rhs(psi + C[st] * h, cs, sn, xs, mode, p, K[st])
+        if n_quad > 0:
+            signals(psi + C[st] * h, cs, sn, xs, mode, p, sig)
+            quadrature_integrands(sig, cs, sn, harm, integ, n_orders, QI[st])
+    for i in range(n):
+        acc = 0.0
+        for j in range(N_STAGES):
+            acc += B[j] * K[j, i]
+        x_new[i] = x[i] + h * acc
+    cs, sn = rotate(c0, s0, h)
+    rhs(psi + h, cs, sn, x_new, mode, p, K[N_STAGES])
+    if n_quad > 0:
+        signals(psi + h, cs, sn, x_new, mode, p, sig)
+        quadrature_integrands(sig, cs, sn, harm, integ, n_orders, QI[N_STAGES])
+
+
+@nb.njit(**INNER)
+def error_norm(K, h, x, x_new, atol, rtol, QI, q_tol, n_quad):
+    """SciPy's DOP853 error norm of the states, and of each quadrature per unit step."""
+    n = x.size
+    e5sum = 0.0
+    e3sum = 0.0
+    for i in range(n):
+        scale = atol[i] + rtol * max(abs(x[i]), abs(x_new[i]))
+        e5 = 0.0
+        e3 = 0.0
+        for j in range(N_STAGES + 1):
+            e5 += E5[j] * K[j, i]
+            e3 += E3[j] * K[j, i]
+        e5 /= scale
+        e3 /= scale
+        e5sum += e5 * e5
+        e3sum += e3 * e3
+    worst = 0.0
+    if e5sum != 0.0 or e3sum != 0.0:
+        worst = abs(h) * e5sum / math.sqrt((e5sum + 0.01 * e3sum) * n)
+    for i in range(n_quad):
+        unit = q_tol[i] * abs(h) / TWO_PI
+        if unit <= 0.0:
+            continue
+        e5 = 0.0
+        e3 = 0.0
+        for j in range(N_STAGES + 1):
+            e5 += E5[j] * QI[j, i]
+            e3 += E3[j] * QI[j, i]
+        e5 /= unit
+        e3 /= unit
+        e5sq = e5 * e5
+        if e5sq == 0.0:
+            continue
+        value = abs(h) * e5sq / math.sqrt(e5sq + 0.01 * e3 * e3)
+        if value > worst:
+            worst = value
+    return worst
+
+
+@nb.njit(**INNER)
+def dense_coefficients(rhs, psi, c0, s0, x, x_new, h, mode, p, K, xs, F):
+    """DOP853's seventh-order dense output of the last step (three more stages, into
+    K[13..15]) as SciPy builds it: F (7 x N) for :func:`dense_value`."""
+    n = x.size
+    for st in range(N_STAGES + 1, N_EXTENDED):
+        for i in range(n):
+            acc = 0.0
+            for j in range(st):
+                acc += A[st, j] * K[j, i]
+            xs[i] = x[i] + h * acc
+        cs, sn = rotate(c0, s0, C[st] * h)
+        rhs(psi + C[st] * h, cs, sn, xs, mode, p, K[st])
+    for i in range(n):
+        dy = x_new[i] - x[i]
+        F[0, i] = dy
+        F[1, i] = h * K[0, i] - dy
+        F[2, i] = 2.0 * dy - h * (K[N_STAGES, i] + K[0, i])
+        for r in range(D.shape[0]):
+            acc = 0.0
+            for j in range(N_EXTENDED):
+                acc += D[r, j] * K[j, i]
+            F[3 + r, i] = h * acc
+
+
+@nb.njit(**INNER)
+def dense_value(F, x, theta, out):
+    """The dense output at theta in [0, 1] of the step, into ``out``."""
+    n = x.size
+    rows = F.shape[0]
+    for i in range(n):
+        y = 0.0
+        for r in range(rows):
+            y += F[rows - 1 - r, i]
+            if r % 2 == 0:
+                y *= theta
+            else:
+                y *= 1.0 - theta
+        out[i] = x[i] + y
+
+
+# ----------------------------------------------------------------------------- variational equation
+@nb.njit(**INNER)
+def jacobian_at(rhs, jac, has_jac, psi, c, s, x, mode, p, J, xs, f0, f1, xscale):
+    """J = d(dx/dpsi)/dx at (psi, x): the model's, or central differences of ``rhs`` with
+    steps of 1e-7 of each state's magnitude (or of its scale, where it is near zero)."""
+    if has_jac:
+        jac(psi, c, s, x, mode, p, J)
+        return 0
+    n = x.size
+    for j in range(n):
+        for i in range(n):
+            xs[i] = x[i]
+        h = 1e-7 * max(abs(x[j]), xscale[j])
+        xs[j] = x[j] + h
+        rhs(psi, c, s, xs, mode, p, f0)
+        xs[j] = x[j] - h
+        rhs(psi, c, s, xs, mode, p, f1)
+        for i in range(n):
+            J[i, j] = (f0[i] - f1[i]) / (2.0 * h)
+    return 2 * n
+
+
+@nb.njit(**INNER)
+def matmul(a, b, out):
+    """out = a @ b for small square matrices (a loop: LAPACK's and BLAS's set-up cost more
+    than the product, and compiling them takes seconds)."""
+    n = a.shape[0]
+    for i in range(n):
+        for j in range(n):
+            acc = 0.0
+            for k in range(n):
+                acc += a[i, k] * b[k, j]
+            out[i, j] = acc
+
+
+@nb.njit(**INNER)
+def solve_small(a, b, out):
+    """out = a^-1 b (b a matrix) by Gaussian elimination with partial pivoting; ``a`` and
+    ``b`` are overwritten."""
+    n = a.shape[0]
+    m = b.shape[1]
+    for col in range(n):
+        pivot = col
+        for r in range(col + 1, n):
+            if abs(a[r, col]) > abs(a[pivot, col]):
+                pivot = r
+        if pivot != col:
+            for j in range(n):
+                a[col, j], a[pivot, j] = a[pivot, j], a[col, j]
+            for j in range(m):
+                b[col, j], b[pivot, j] = b[pivot, j], b[col, j]
+        d = a[col, col]
+        for r in range(col + 1, n):
+            factor = a[r, col] / d
+            if factor != 0.0:
+                for j in range(col, n):
+                    a[r, j] -= factor * a[col, j]
+                for j in range(m):
+                    b[r, j] -= factor * b[col, j]
+    for col in range(n - 1, -1, -1):
+        for j in range(m):
+            acc = b[col, j]
+            for k in range(col + 1, n):
+                acc -= a[col, k] * out[k, j]
+            out[col, j] = acc / a[col, col]
+
+
+@nb.njit(**INNER)
+def expm_small(M, out, work1, work2, work3, work4):
+    """exp(M) of a small matrix: scaling to norm <= 1/4, Pade [3/3], squaring."""
+    n = M.shape[0]
+    norm = 0.0
+    for j in range(n):
+        col = 0.0
+        for i in range(n):
+            col += abs(M[i, j])
+        norm = max(norm, col)
+    squarings = 0
+    if norm > 0.25:
+        squarings = int(math.ceil(math.log2(norm / 0.25)))
+    scale = 0.5**squarings
+    for i in range(n):
+        for j in range(n):
+            work1[i, j] = M[i, j] * scale
+    matmul(work1, work1, work2)  # A^2
+    matmul(work2, work1, work3)  # A^3
+    # numerator N = I + A/2 + A^2/10 + A^3/120, denominator D = I - A/2 + A^2/10 - A^3/120
+    for i in range(n):
+        for j in range(n):
+            even = 0.1 * work2[i, j]
+            odd = 0.5 * work1[i, j] + work3[i, j] / 120.0
+            if i == j:
+                even += 1.0
+            work4[i, j] = even + odd
+            work1[i, j] = even - odd
+    solve_small(work1, work4, out)
+    for _ in range(squarings):
+        matmul(out, out, work2)
+        for i in range(n):
+            for j in range(n):
+                out[i, j] = work2[i, j]
+
+
+@nb.njit(**INNER)
+def magnus_step(rhs, jac, has_jac, psi, c0, s0, h, x, x_new, f_old, f_new, mode, p, phi, J1, J2, omega, E,
+                xs, xg, fa, fb, w1, w2, w3, w4, xscale):
+    """Advance Phi over one step by the fourth-order Magnus method on the two Gauss points;
+    the state there is the cubic Hermite interpolant of the step (fourth order too).
+    Returns the function evaluations the Jacobians cost."""
+    n = x.size
+    evals = 0
+    for g in range(2):
+        theta = 0.5 - GAUSS if g == 0 else 0.5 + GAUSS
+        h00 = (1.0 + 2.0 * theta) * (1.0 - theta) ** 2
+        h10 = theta * (1.0 - theta) ** 2
+        h01 = theta * theta * (3.0 - 2.0 * theta)
+        h11 = theta * theta * (theta - 1.0)
+        for i in range(n):
+            xg[i] = h00 * x[i] + h10 * h * f_old[i] + h01 * x_new[i] + h11 * h * f_new[i]
+        cs, sn = rotate(c0, s0, theta * h)
+        evals += jacobian_at(rhs, jac, has_jac, psi + theta * h, cs, sn, xg, mode, p, J1 if g == 0 else J2, xs,
+                             fa, fb, xscale)
+    if n == 1:
+        factor = math.exp(0.5 * h * (J1[0, 0] + J2[0, 0]))
+        phi[0, 0] *= factor
+        return evals
+    k = math.sqrt(3.0) / 12.0 * h * h
+    matmul(J2, J1, w1)
+    matmul(J1, J2, w2)
+    for i in range(n):
+        for j in range(n):
+            omega[i, j] = 0.5 * h * (J1[i, j] + J2[i, j]) + k * (w1[i, j] - w2[i, j])
+    expm_small(omega, E, w1, w2, w3, w4)
+    matmul(E, phi, w1)
+    for i in range(n):
+        for j in range(n):
+            phi[i, j] = w1[i, j]
+    return evals
+
+
+@nb.njit(**ALLOCATING)
+def saltation(rhs, switches, transition, k, psi, c, s, x_before, mode_before, x_after, mode_after, p, phi,
+              f_before, f_after, g0, g1, xs, ms, n_switches):
+    """Phi <- S Phi at EVENT ``k``: S = R_x + (f+ - R_x f-) grad g' / (grad g . f- + dg/dpsi),
+    with R the transition's map of the state, all by differences. Returns evaluations."""
+    n = x_before.size
+    rhs(psi, c, s, x_before, mode_before, p, f_before)
+    rhs(psi, c, s, x_after, mode_after, p, f_after)
+    grad = np.zeros(n)
+    Rx = np.zeros((n, n))
+    for j in range(n):
+        h = 1e-7 * max(abs(x_before[j]), 1e-8)
+        for i in range(n):
+            xs[i] = x_before[i]
+        xs[j] += h
+        switches(psi, c, s, xs, mode_before, p, g0)
+        xs[j] -= 2.0 * h
+        switches(psi, c, s, xs, mode_before, p, g1)
+        grad[j] = (g0[k] - g1[k]) / (2.0 * h)
+        for i in range(n):
+            xs[i] = x_before[i]
+        xs[j] += h
+        for i in range(ms.size):
+            ms[i] = mode_before[i]
+        transition(k, psi, c, s, xs, ms, p)
+        for i in range(n):
+            Rx[i, j] = (xs[i] - x_after[i]) / h
+    dpsi = 1e-7
+    cs, sn = math.cos(psi + dpsi), math.sin(psi + dpsi)
+    switches(psi + dpsi, cs, sn, x_before, mode_before, p, g0)
+    cs, sn = math.cos(psi - dpsi), math.sin(psi - dpsi)
+    switches(psi - dpsi, cs, sn, x_before, mode_before, p, g1)
+    gpsi = (g0[k] - g1[k]) / (2.0 * dpsi)
+    rate = gpsi
+    for j in range(n):
+        rate += grad[j] * f_before[j]
+    S = np.zeros((n, n))
+    for i in range(n):
+        jump = f_after[i]
+        for j in range(n):
+            jump -= Rx[i, j] * f_before[j]
+        for j in range(n):
+            S[i, j] = Rx[i, j] + (jump * grad[j] / rate if rate != 0.0 and math.isfinite(rate) else 0.0)
+    new = np.zeros((n, n))
+    matmul(S, phi, new)
+    for i in range(n):
+        for j in range(n):
+            phi[i, j] = new[i, j]
+    return 2 + 4 * n + 2
+
+
+# ----------------------------------------------------------------------------- the integrator
+@nb.njit(**INNER)
+def _crossed(kind, g_old, g_new):
+    if kind == LAND:
+        return (g_old > 0.0 and g_new <= 0.0) or (g_old < 0.0 and g_new >= 0.0)
+    return g_old > 0.0 and g_new <= 0.0
+
+
+@nb.njit(**INNER)
+def _settle(switches, transition, psi, c, s, x, mode, p, g, sw_kind):
+    """Apply the transitions of EVENT switches at or below zero (a start on a switching
+    surface, or a transition that lands on another one), a bounded number of times.
+    Returns the number applied."""
+    applied = 0
+    for _ in range(8):
+        again = -1
+        for k in range(sw_kind.size):
+            if sw_kind[k] == EVENT and g[k] <= 0.0:
+                again = k
+                break
+        if again < 0:
+            break
+        transition(again, psi, c, s, x, mode, p)
+        switches(psi, c, s, x, mode, p, g)
+        applied += 1
+    return applied
+
+
+@nb.njit(**INNER)
+def _controlled_step(rhs, signals, psi, c0, s0, x, f, h_try, mode, p, K, xs, x_new, sig, QI, harm, integ, n_orders,
+                     n_quad, atol, rtol, q_tol, steps_left, counters):
+    """Take the step from psi with h_try, shrinking it until its error is at most 1.
+    Returns (status, step taken, its error, whether it was shortened, attempts)."""
+    attempts = 0
+    shortened = False
+    while True:
+        attempts += 1
+        if attempts > steps_left:
+            return TOO_MANY_STEPS, h_try, math.inf, shortened, attempts
+        dop853_step(rhs, signals, psi, c0, s0, x, f, h_try, mode, p, K, xs, x_new, sig, QI, harm, integ, n_orders,
+                    n_quad)
+        finite = True
+        for i in range(x.size):
+            if not (math.isfinite(x_new[i]) and math.isfinite(K[N_STAGES, i])):
+                finite = False
+        err = error_norm(K, h_try, x, x_new, atol, rtol, QI, q_tol, n_quad) if finite else math.inf
+        if err <= 1.0:
+            return OK, h_try, err, shortened, attempts
+        counters[COUNT_REJECTED] += 1
+        h_try *= max(MIN_FACTOR, SAFETY * err**ERROR_EXPONENT) if math.isfinite(err) else MIN_FACTOR
+        shortened = True
+        if h_try < 1e-14 * (1.0 + abs(psi)):
+            return STEP_TOO_SMALL, h_try, err, shortened, attempts
+
+
+@nb.njit(**INNER)
+def _root_on_dense(switches, F, x, psi, c0, s0, h, mode, p, k, g_start, g_end, tol, xs, g_work):
+    """theta in (0, 1] where switch k crosses zero on the step's dense output (Illinois),
+    taken on the far side of the crossing."""
+    ta, va, tb, vb = 0.0, g_start, 1.0, g_end
+    side = 0
+    theta = 1.0
+    v = g_end
+    for _ in range(60):
+        theta = tb - vb * (tb - ta) / (vb - va) if vb != va else 0.5 * (ta + tb)
+        if not (ta < theta < tb):
+            theta = 0.5 * (ta + tb)
+        dense_value(F, x, theta, xs)
+        cs, sn = rotate(c0, s0, theta * h)
+        switches(psi + theta * h, cs, sn, xs, mode, p, g_work)
+        v = g_work[k]
+        if v == 0.0 or tb - ta < 1e-13:
+            break
+        if (v > 0.0) == (va > 0.0):
+            ta, va = theta, v
+            if side == -1:
+                vb *= 0.5
+            side = -1
+        else:
+            tb, vb = theta, v
+            if side == 1:
+                va *= 0.5
+            side = 1
+        if abs(v) <= tol:
+            break
+    if (v > 0.0) == (g_start > 0.0) and v != 0.0:
+        theta = tb
+    return theta
+
+
+@nb.njit(**INNER)
+def _land(rhs, signals, switches, psi, c0, s0, x, f, h_full, mode, p, K, xs, x_new, sig, QI, harm, integ, n_orders,
+          n_quad, sw_kind, sw_tol, g_old, g_new, F, g_work, counters):
+    """After an accepted step from psi over h_full: if a switch changed sign, find the first
+    crossing on the dense output and take the step again with the length that ends just
+    past it (full steps, refined by Illinois until the switch is within its tolerance).
+    ``x_new``, ``K``, ``QI`` and ``g_new`` then describe that step. Returns (switch or -1,
+    step length, evaluations)."""
+    n_sw = sw_kind.size
+    found = False
+    for k in range(n_sw):
+        if _crossed(sw_kind[k], g_old[k], g_new[k]):
+            found = True
+    if not found:
+        return -1, h_full, 0
+    dense_coefficients(rhs, psi, c0, s0, x, x_new, h_full, mode, p, K, xs, F)
+    nfev = 3
+    event = -1
+    theta_best = 2.0
+    for k in range(n_sw):
+        if _crossed(sw_kind[k], g_old[k], g_new[k]):
+            theta = _root_on_dense(switches, F, x, psi, c0, s0, h_full, mode, p, k, g_old[k], g_new[k], sw_tol[k],
+                                   xs, g_work)
+            if theta < theta_best:
+                theta_best, event = theta, k
+    k = event
+    ha, va, hb, vb = 0.0, g_old[k], h_full, g_new[k]
+    h_land = theta_best * h_full
+    side = 0
+    for _ in range(30):
+        dop853_step(rhs, signals, psi, c0, s0, x, f, h_land, mode, p, K, xs, x_new, sig, QI, harm, integ, n_orders,
+                    n_quad)
+        nfev += N_STAGES
+        counters[COUNT_LANDINGS] += 1
+        cs, sn = rotate(c0, s0, h_land)
+        switches(psi + h_land, cs, sn, x_new, mode, p, g_new)
+        v = g_new[k]
+        after = (v > 0.0) != (g_old[k] > 0.0) or v == 0.0
+        if (after and abs(v) <= 1e3 * sw_tol[k]) or abs(v) <= sw_tol[k]:
+            break
+        if after:
+            hb, vb = h_land, v
+            if side == 1:
+                va *= 0.5
+            side = 1
+        else:
+            ha, va = h_land, v
+            if side == -1:
+                vb *= 0.5
+            side = -1
+        h_land = hb - vb * (hb - ha) / (vb - va) if vb != va else 0.5 * (ha + hb)
+        if not (ha < h_land < hb):
+            h_land = 0.5 * (ha + hb)
+        if hb - ha <= 1e-15 * (1.0 + abs(psi)):
+            h_land = hb
+    return event, h_land, nfev
+
+
+# Extremes: for each extreme signal and sense (0 minimum, 1 maximum) the two steps next to
+# the best sample are kept, a row each of ``store``: [psi, h, x (n), K (13 n)] and its modes.
+@nb.njit(**INNER)
+def _keep_step(store, store_mode, row, psi, h, x, K, mode):
+    n = x.size
+    store[row, 0] = psi
+    store[row, 1] = h
+    for i in range(n):
+        store[row, 2 + i] = x[i]
+    for st in range(N_STAGES + 1):
+        for i in range(n):
+            store[row, 2 + n + st * n + i] = K[st, i]
+    for i in range(mode.size):
+        store_mode[row, i] = mode[i]
+
+
+@nb.njit(**INNER)
+def _track_extremes(signals, psi, c0, s0, x, x_start, psi_start, h, K, mode, p, sig, ext, extremes, store,
+                    store_mode, count, pending):
+    """Keep the step just taken where it follows a new best sample, then test the new point."""
+    for e in range(ext.size):
+        for sense in range(2):
+            if pending[e, sense] == 1:
+                _keep_step(store, store_mode, (e * 2 + sense) * 2 + 1, psi_start, h, x_start, K, mode)
+                count[e, sense] = 2
+                pending[e, sense] = 0
+    signals(psi, c0, s0, x, mode, p, sig)
+    for e in range(ext.size):
+        v = sig[ext[e]]
+        for sense in range(2):
+            better = v < extremes[e, 1] if sense == 0 else v > extremes[e, 3]
+            if better:
+                extremes[e, 2 * sense], extremes[e, 2 * sense + 1] = psi, v
+                _keep_step(store, store_mode, (e * 2 + sense) * 2, psi_start, h, x_start, K, mode)
+                count[e, sense] = 1
+                pending[e, sense] = 1
+
+
+@nb.njit(**ALLOCATING)
+def _refine_extremes(rhs, signals, ext, extremes, store, store_mode, count, pending, first, first_mode, p, K, xs,
+                     x_end, F, sig, n, counters):
+    """Refine every extreme on the dense output of the steps kept next to it (after one
+    period, the neighbour of a best sample at the end is the first step). Returns evaluations."""
+    nfev = 0
+    x0 = np.zeros(n)
+    for e in range(ext.size):
+        for sense in range(2):
+            if pending[e, sense] == 1:
+                row = (e * 2 + sense) * 2 + 1
+                for j in range(store.shape[1]):
+                    store[row, j] = first[0, j]
+                store[row, 0] = first[0, 0] + TWO_PI
+                for i in range(first_mode.shape[1]):
+                    store_mode[row, i] = first_mode[0, i]
+                count[e, sense] = 2
+            for r in range(count[e, sense]):
+                row = (e * 2 + sense) * 2 + r
+                for i in range(n):
+                    x0[i] = store[row, 2 + i]
+                for st in range(N_STAGES + 1):
+                    for i in range(n):
+                        K[st, i] = store[row, 2 + n + st * n + i]
+                nfev += refine_extreme(rhs, signals, e, sense, ext[e], store[row, 0], store[row, 1], x0, K,
+                                       store_mode[row], p, extremes, xs, x_end, F, sig, counters)
+    return nfev
+
+
+@nb.njit(**ALLOCATING)
+def _event(rhs, switches, transition, event, sw_kind, psi, c0, s0, x, mode, p, f, g_old, g_new, variational, phi,
+           x_before, mode_before, fa, fb, g_a, g_b, xs, mode_work):
+    """What happens at the switch just landed on. Returns (status, events, evaluations)."""
+    kind = sw_kind[event]
+    if kind == FAIL:
+        return FAILED_SWITCH, 1, 0
+    if kind == EVENT:
+        for i in range(mode.size):
+            mode_before[i] = mode[i]
+        for i in range(x.size):
+            x_before[i] = x[i]
+        transition(event, psi, c0, s0, x, mode, p)
+        evals = 0
+        if variational:
+            evals += saltation(rhs, switches, transition, event, psi, c0, s0, x_before, mode_before, x, mode, p, phi,
+                               fa, fb, g_a, g_b, xs, mode_work, sw_kind.size)
+        switches(psi, c0, s0, x, mode, p, g_new)
+        applied = _settle(switches, transition, psi, c0, s0, x, mode, p, g_new, sw_kind)
+        rhs(psi, c0, s0, x, mode, p, f)
+        return OK, 1 + applied, evals + 1
+    # LAND: the crossing sits on the step boundary and the next step starts on its far side,
+    # so a value a hair short of zero does not count as a second crossing
+    if ((g_new[event] > 0.0) == (g_old[event] > 0.0) or g_new[event] == 0.0) and g_old[event] != 0.0:
+        g_new[event] = -math.copysign(1e-300, g_old[event])
+    return OK, 1, 0
+
+
+@nb.njit(**INNER)
+def _record_grid(signals, psi, c, s, x, mode, p, sig, grid, g, grid_x, grid_mode, grid_sig):
+    """Record state, modes and signals at the grid azimuths reached; returns the next index."""
+    while g < grid.size and grid[g] <= psi:
+        if grid[g] == psi:
+            signals(psi, c, s, x, mode, p, sig)
+            for i in range(x.size):
+                grid_x[g, i] = x[i]
+            for i in range(mode.size):
+                grid_mode[g, i] = mode[i]
+            for i in range(grid_sig.shape[1]):
+                grid_sig[g, i] = sig[i]
+        g += 1
+    return g
+
+
+@nb.njit(**dict(ALLOCATING, no_cfunc_wrapper=False))
+def integrate(rhs, jac, signals, switches, transition, p, x, mode, psi0, stops, ci, cf, atol, harm, integ, ext,
+              sig_tol, sw_kind, sw_tol, quad, extremes, phi, grid, grid_x, grid_mode, grid_sig, info, counters):
+    """Integrate from (psi0, x, mode) to the last of ``stops`` (or to the first crossing of
+    switch ``ci[CI_STOP_SWITCH]``); ``x`` and ``mode`` end as the final state.
+
+    ``stops`` (sorted, after psi0) are azimuths every step lands on; at each ``grid``
+    azimuth the state, modes and signals go into ``grid_x``, ``grid_mode`` and
+    ``grid_sig``. ``quad`` receives the quadratures (see :func:`quadrature_integrands`),
+    ``extremes`` [psi_min, min, psi_max, max] of each ``ext`` signal, ``phi`` (given the
+    identity) the variational matrix when ``ci[CI_VARIATIONAL]``. ``info`` and
+    ``counters`` are described by the INFO_* and COUNT_* names.
+    """
+    n = x.size
+    n_sig = sig_tol.size
+    n_sw = sw_kind.size
+    n_orders = ci[CI_ORDERS]
+    n_quad = harm.size * 2 * (n_orders + 1) + integ.size
+    has_jac = ci[CI_HAS_JAC] != 0
+    variational = ci[CI_VARIATIONAL] != 0
+    stop_switch = ci[CI_STOP_SWITCH]
+    rtol = cf[CF_RTOL]
+    xscale = atol / rtol
+    K = np.zeros((N_EXTENDED, n))
+    xs = np.zeros(n)
+    x_new = np.zeros(n)
+    f = np.zeros(n)
+    F = np.zeros((7, n))
+    sig = np.zeros(max(n_sig, 1))
+    QI = np.zeros((N_STAGES + 1, max(n_quad, 1)))
+    q_tol = np.zeros(max(n_quad, 1))
+    quadrature_tolerances(harm, integ, n_orders, sig_tol, q_tol)
+    g_old = np.zeros(max(n_sw, 1))
+    g_new = np.zeros(max(n_sw, 1))
+    g_a = np.zeros(max(n_sw, 1))
+    g_b = np.zeros(max(n_sw, 1))
+    x_start = np.zeros(n)
+    mode_before = mode.copy()
+    mode_work = mode.copy()
+    mats = np.zeros((8, n, n))
+    fa = np.zeros(n)
+    fb = np.zeros(n)
+    xg = np.zeros(n)
+    n_ext = ext.size
+    store = np.zeros((max(n_ext, 1) * 4, 2 + n + (N_STAGES + 1) * n))
+    store_mode = np.zeros((max(n_ext, 1) * 4, mode.size), dtype=np.int64)
+    count = np.zeros((max(n_ext, 1), 2), dtype=np.int64)
+    pending = np.zeros((max(n_ext, 1), 2), dtype=np.int64)
+    first_mode_row = np.zeros((1, mode.size), dtype=np.int64)
+    first_row = np.zeros((1, 2 + n + (N_STAGES + 1) * n))
+    for i in range(n_quad):
+        quad[i] = 0.0
+    status = OK
+    nfev = 0
+    njev = 0
+    events = 0
+    fail_switch = -1
+    fail_psi = math.nan
+    psi = psi0
+    c0, s0 = math.cos(psi), math.sin(psi)
+    if n_sw > 0:
+        switches(psi, c0, s0, x, mode, p, g_old)
+        _settle(switches, transition, psi, c0, s0, x, mode, p, g_old, sw_kind)
+    rhs(psi, c0, s0, x, mode, p, f)
+    nfev += 1
+    signals(psi, c0, s0, x, mode, p, sig)
+    for e in range(n_ext):
+        v = sig[ext[e]]
+        extremes[e, 0], extremes[e, 1], extremes[e, 2], extremes[e, 3] = psi, v, psi, v
+    g = _record_grid(signals, psi, c0, s0, x, mode, p, sig, grid, 0, grid_x, grid_mode, grid_sig)
+    psi_end = stops[stops.size - 1]
+    h = cf[CF_H0]
+    err_old = 1e-4
+    next_stop = 0
+    steps = 0
+    have_first = False
+    while psi < psi_end:
+        while stops[next_stop] <= psi:
+            next_stop += 1
+        stop = stops[next_stop]
+        lands = psi + h >= stop - 1e-12 * (1.0 + abs(stop))
+        h_try = stop - psi if lands else h
+        if n_quad > 0:
+            signals(psi, c0, s0, x, mode, p, sig)
+            quadrature_integrands(sig, c0, s0, harm, integ, n_orders, QI[0])
+        status, h_try, err, shortened, attempts = _controlled_step(
+            rhs, signals, psi, c0, s0, x, f, h_try, mode, p, K, xs, x_new, sig, QI, harm, integ, n_orders, n_quad,
+            atol, rtol, q_tol, ci[CI_MAX_STEPS] - steps, counters)
+        steps += attempts
+        nfev += attempts * N_STAGES
+        if status != OK:
+            break
+        lands = lands and not shortened
+        counters[COUNT_ACCEPTED] += 1
+        # PI step control (Hairer's DOP853, beta = 0.04): remembering the last error damps
+        # the accept/reject cycles of a step at the stability limit.
+        if err == 0.0:
+            h_next = h_try * MAX_FACTOR
+        else:
+            factor = SAFETY * err ** (ERROR_EXPONENT + 0.2 * PI_BETA) * err_old**PI_BETA
+            h_next = h_try * min(MAX_FACTOR, max(MIN_FACTOR, factor))
+        err_old = max(err, 1e-4)
+        event = -1
+        if n_sw > 0:
+            cs, sn = rotate(c0, s0, h_try)
+            switches(psi + h_try, cs, sn, x_new, mode, p, g_new)
+            event, h_land, evals = _land(rhs, signals, switches, psi, c0, s0, x, f, h_try, mode, p, K, xs, x_new, sig,
+                                         QI, harm, integ, n_orders, n_quad, sw_kind, sw_tol, g_old, g_new, F, g_a,
+                                         counters)
+            nfev += evals
+            if event >= 0:
+                h_try = h_land
+                lands = False
+                h_next = max(h_next, h_try)
+        for i in range(n_quad):
+            acc = 0.0
+            for st in range(N_STAGES):
+                acc += B[st] * QI[st, i]
+            quad[i] += h_try * acc
+        if variational:
+            njev += magnus_step(rhs, jac, has_jac, psi, c0, s0, h_try, x, x_new, K[0], K[N_STAGES], mode, p, phi,
+                                mats[0], mats[1], mats[2], mats[3], xs, xg, fa, fb, mats[4], mats[5], mats[6],
+                                mats[7], xscale)
+        psi_start = psi
+        psi = stop if lands else psi + h_try
+        for i in range(n):
+            x_start[i] = x[i]
+            x[i] = x_new[i]
+            f[i] = K[N_STAGES, i]
+        c0, s0 = (math.cos(psi), math.sin(psi)) if lands else rotate(c0, s0, h_try)
+        if not have_first:
+            _keep_step(first_row, first_mode_row, 0, psi_start, h_try, x_start, K, mode)
+            have_first = True
+        if n_ext > 0:
+            _track_extremes(signals, psi, c0, s0, x, x_start, psi_start, h_try, K, mode, p, sig, ext, extremes, store,
+                            store_mode, count, pending)
+        stop_now = False
+        if event >= 0:
+            status, applied, evals = _event(rhs, switches, transition, event, sw_kind, psi, c0, s0, x, mode, p, f,
+                                            g_old, g_new, variational, phi, x_start, mode_before, fa, fb, g_a, g_b, xs,
+                                            mode_work)
+            events += applied
+            nfev += evals
+            if status != OK:
+                fail_switch = event
+                fail_psi = psi
+                break
+            stop_now = event == stop_switch
+            if events > ci[CI_MAX_EVENTS]:
+                status = TOO_MANY_EVENTS
+                break
+        for k in range(n_sw):
+            g_old[k] = g_new[k]
+        g = _record_grid(signals, psi, c0, s0, x, mode, p, sig, grid, g, grid_x, grid_mode, grid_sig)
+        h = h_next
+        if stop_now:
+            break
+    if status == OK and n_ext > 0 and stop_switch < 0:
+        nfev += _refine_extremes(rhs, signals, ext, extremes, store, store_mode, count, pending, first_row,
+                                 first_mode_row, p, K, xs, x_new, F, sig, n, counters)
+    for e in range(n_ext):
+        extremes[e, 0] = extremes[e, 0] % TWO_PI
+        extremes[e, 2] = extremes[e, 2] % TWO_PI
+    for i in range(n):
+        if not math.isfinite(x[i]) and status == OK:
+            status = NOT_FINITE
+    info[INFO_PSI] = psi
+    info[INFO_H] = h
+    info[INFO_NFEV] = nfev
+    info[INFO_STATUS] = status
+    info[INFO_SWITCH] = fail_switch
+    info[INFO_FAIL_PSI] = fail_psi
+    info[INFO_EVENTS] = events
+    info[INFO_NJEV] = njev
+
+
+@nb.njit(**INNER)
+def refine_extreme(rhs, signals, e, sense, index, psi, h, x0, K, mode, p, extremes, xs, x_end, F, sig, counters):
+    """Golden-section search of signal ``index`` on the dense output of one kept step (its
+    stages in K[0..12]); updates ``extremes[e]`` (sense 0: minimum, 1: maximum).
+    Returns evaluations."""
+    n = x0.size
+    for i in range(n):
+        acc = 0.0
+        for j in range(N_STAGES):
+            acc += B[j] * K[j, i]
+        x_end[i] = x0[i] + h * acc
+    c0, s0 = math.cos(psi), math.sin(psi)
+    dense_coefficients(rhs, psi, c0, s0, x0, x_end, h, mode, p, K, xs, F)
+    sign = 1.0 if sense == 1 else -1.0
+    ratio = 0.6180339887498949
+    a, b = 0.0, 1.0
+    t1 = b - ratio * (b - a)
+    t2 = a + ratio * (b - a)
+    v1 = sign * _signal_at(signals, F, x0, psi, c0, s0, h, t1, mode, p, xs, sig, index)
+    v2 = sign * _signal_at(signals, F, x0, psi, c0, s0, h, t2, mode, p, xs, sig, index)
+    best_t, best_v = (t1, v1) if v1 > v2 else (t2, v2)
+    for _ in range(40):
+        if v1 > v2:
+            b, t2, v2 = t2, t1, v1
+            t1 = b - ratio * (b - a)
+            v1 = sign * _signal_at(signals, F, x0, psi, c0, s0, h, t1, mode, p, xs, sig, index)
+            if v1 > best_v:
+                best_t, best_v = t1, v1
+        else:
+            a, t1, v1 = t1, t2, v2
+            t2 = a + ratio * (b - a)
+            v2 = sign * _signal_at(signals, F, x0, psi, c0, s0, h, t2, mode, p, xs, sig, index)
+            if v2 > best_v:
+                best_t, best_v = t2, v2
+        if b - a < 1e-9:
+            break
+    counters[COUNT_EXTREMA] += 1
+    current = extremes[e, 2 * sense + 1] * sign
+    if best_v > current:
+        extremes[e, 2 * sense] = psi + best_t * h
+        extremes[e, 2 * sense + 1] = sign * best_v
+    return 3
+
+
+@nb.njit(**INNER)
+def _signal_at(signals, F, x0, psi, c0, s0, h, theta, mode, p, xs, sig, index):
+    dense_value(F, x0, theta, xs)
+    cs, sn = rotate(c0, s0, theta * h)
+    signals(psi + theta * h, cs, sn, xs, mode, p, sig)
+    return sig[index]
+
+
+_V = types.float64[::1]
+_I = types.int64[::1]
+_M = types.float64[:, ::1]
+#: The signature of :func:`integrate`: the periodic solvers take it as a first-class
+#: function, so that its code is compiled once and not linked (and optimized again) into
+#: every solver that calls it.
+INTEGRATE_SIGNATURE = types.void(RHS_TYPE, JACOBIAN_TYPE, RHS_TYPE, RHS_TYPE, TRANSITION_TYPE, _V, _V, _I,
+                                 types.float64, _V, _I, _V, _V, _I, _I, _I, _V, _I, _V, _V, _M, _M, _V, _M,
+                                 types.int64[:, ::1], _M, _V, _I)
+INTEGRATE_TYPE = types.FunctionType(INTEGRATE_SIGNATURE)
+
+
+_BACKGROUND: list = []
+
+
+def _cached(dispatcher, signature) -> bool:
+    """True when Numba's on-disk cache holds ``dispatcher`` compiled for ``signature``."""
+    try:
+        return dispatcher._cache.load_overload(signature, dispatcher.targetctx) is not None
+    except Exception:  # an unreadable cache is a cold one
+        return False
+
+
+def start_background_compile() -> None:
+    """On a cold cache, compile :func:`integrate` in a second process.
+
+    The integrator is the largest piece of compiled code; while a child process compiles
+    it (and writes it to the cache), this one compiles the model's kernels and the
+    periodic solver, so a first run takes about half as long on two cores. A warm cache,
+    a child of this very mechanism or ``SEMIDAMP_NO_BACKGROUND_COMPILE`` skip it.
+    """
+    if _BACKGROUND or integrate.signatures or os.environ.get("SEMIDAMP_COMPILING") or os.environ.get(
+            "SEMIDAMP_NO_BACKGROUND_COMPILE"):
+        return
+    if _cached(integrate, INTEGRATE_SIGNATURE):
+        compiled_integrate()  # load it now: a second look into the cache costs nothing more
+        return
+    env = dict(os.environ, SEMIDAMP_COMPILING="1")
+    code = "from semidamp.solvers.integrator import compiled_integrate; compiled_integrate()"
+    try:
+        _BACKGROUND.append(subprocess.Popen([sys.executable, "-c", code], env=env, stdout=subprocess.DEVNULL,
+                                            stderr=subprocess.DEVNULL))
+    except OSError:
+        pass
+
+
+def compiled_integrate():
+    """:func:`integrate` compiled (or loaded from the cache) for its one signature."""
+    if not integrate.signatures:
+        while _BACKGROUND:
+            _BACKGROUND.pop().wait()  # then the cache has it, unless the child failed
+        integrate.compile(INTEGRATE_SIGNATURE)
+        integrate.disable_compile()
+    return integrate

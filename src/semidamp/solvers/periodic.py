@@ -1,0 +1,432 @@
+"""The compiled periodic solver: a run-in and Newton shooting on one window, for one
+model or a batch of them in one GIL-free parallel loop.
+
+The entry points have explicit signatures with first-class function types for the model's
+kernels, so they are compiled once for every model and cached on disk; a new model only
+brings its own kernels (see :mod:`semidamp.models.kernels`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+from numba import types
+
+from semidamp.models.kernels import ALLOCATING, INNER, JACOBIAN_TYPE, JIT, RHS_TYPE, TRANSITION_TYPE
+from semidamp.solvers.integrator import (
+    CF_H0,
+    CF_RTOL,
+    CI_HAS_JAC,
+    CI_MAX_EVENTS,
+    CI_MAX_STEPS,
+    CI_ORDERS,
+    CI_STOP_SWITCH,
+    CI_VARIATIONAL,
+    INFO_EVENTS,
+    INFO_FAIL_PSI,
+    INFO_H,
+    INFO_NFEV,
+    INFO_NJEV,
+    INFO_PSI,
+    INFO_STATUS,
+    INFO_SWITCH,
+    INTEGRATE_TYPE,
+    N_CF,
+    N_CI,
+    N_INFO,
+    NOT_CONVERGED,
+    OK,
+    TWO_PI,
+    compiled_integrate,
+    start_background_compile,
+)
+
+# integer settings of the periodic solver (``pi``)
+PI_ORDERS, PI_HAS_JAC, PI_RUN_IN, PI_MAX_STEPS, PI_MAX_EVENTS, PI_MAX_ITERATIONS = range(6)
+N_PI = 6
+# float settings (``pf``)
+PF_RTOL, PF_TOLERANCE = range(2)
+N_PF = 2
+# results (``out``)
+OUT_ITERATIONS, OUT_RESIDUAL, OUT_NFEV, OUT_STATUS, OUT_PSI_W, OUT_SWITCH, OUT_FAIL_PSI, OUT_EVENTS, OUT_NJEV = range(9)
+N_OUT = 9
+
+V = types.float64[::1]
+I64 = types.int64[::1]
+M2 = types.float64[:, ::1]
+M3 = types.float64[:, :, ::1]
+KERNEL_ARGS = (RHS_TYPE, JACOBIAN_TYPE, RHS_TYPE, RHS_TYPE, TRANSITION_TYPE, RHS_TYPE)
+
+
+@nb.njit(**ALLOCATING)
+def window_stops(kinks, psi_start):
+    """Stops of one period from psi_start in [0, 2 pi): the kinks shifted into the window,
+    2 pi itself (where the state at psi = 0 is read) and the window's end, sorted."""
+    out = np.empty(2 * kinks.size + 2)
+    n = 0
+    for shift in (0.0, TWO_PI):
+        for k in kinks:
+            value = k + shift
+            if psi_start < value < psi_start + TWO_PI:
+                out[n] = value
+                n += 1
+    if psi_start > 0.0:
+        out[n] = TWO_PI
+        n += 1
+    out[n] = psi_start + TWO_PI
+    n += 1
+    for i in range(1, n):  # insertion sort: a handful of values
+        value = out[i]
+        j = i - 1
+        while j >= 0 and out[j] > value:
+            out[j + 1] = out[j]
+            j -= 1
+        out[j + 1] = value
+    return out[:n]
+
+
+@nb.njit(**ALLOCATING)
+def lstsq_small(a, b):
+    """The least-squares solution of a x = b (m >= n rows) by Householder QR, with columns
+    whose pivot vanishes (a direction the equations do not see) set to zero: the
+    minimum-change step. ``a`` and ``b`` are overwritten. A loop for small systems: LAPACK
+    would take seconds to compile here."""
+    m, n = a.shape
+    scale = 0.0
+    for i in range(m):
+        for j in range(n):
+            scale = max(scale, abs(a[i, j]))
+    for k in range(n):
+        norm = 0.0
+        for i in range(k, m):
+            norm += a[i, k] * a[i, k]
+        norm = math.sqrt(norm)
+        if norm == 0.0:
+            continue
+        alpha = -norm if a[k, k] > 0.0 else norm
+        v0 = a[k, k] - alpha
+        # v = (v0, a[k+1:, k]); H = I - 2 v v' / (v' v)
+        vv = v0 * v0
+        for i in range(k + 1, m):
+            vv += a[i, k] * a[i, k]
+        if vv == 0.0:
+            continue
+        for j in range(k + 1, n):
+            dot = v0 * a[k, j]
+            for i in range(k + 1, m):
+                dot += a[i, k] * a[i, j]
+            f = 2.0 * dot / vv
+            a[k, j] -= f * v0
+            for i in range(k + 1, m):
+                a[i, j] -= f * a[i, k]
+        dot = v0 * b[k]
+        for i in range(k + 1, m):
+            dot += a[i, k] * b[i]
+        f = 2.0 * dot / vv
+        b[k] -= f * v0
+        for i in range(k + 1, m):
+            b[i] -= f * a[i, k]
+        a[k, k] = alpha
+    x = np.zeros(n)
+    for k in range(n - 1, -1, -1):
+        if abs(a[k, k]) <= 1e-13 * scale:
+            x[k] = 0.0
+            continue
+        acc = b[k]
+        for j in range(k + 1, n):
+            acc -= a[k, j] * x[j]
+        x[k] = acc / a[k, k]
+    return x
+
+
+@nb.njit(**ALLOCATING)
+def newton_step(monodromy, gap, inv_residual, inv_grad, xscale, inv_scale):
+    """The Newton step dx of the window map: (M - I) dx = -G with the invariants'
+    linearisation C dx = -r appended, in scaled variables, by least squares (M - I is
+    singular along a conserved quantity; the invariant rows fix that direction)."""
+    n = gap.size
+    m = inv_residual.size
+    system = np.zeros((n + m, n))
+    rhs = np.zeros(n + m)
+    for i in range(n):
+        for j in range(n):
+            system[i, j] = (monodromy[i, j] - (1.0 if i == j else 0.0)) * xscale[j] / xscale[i]
+        rhs[i] = -gap[i] / xscale[i]
+    for i in range(m):
+        for j in range(n):
+            system[n + i, j] = inv_grad[i, j] * xscale[j] / inv_scale[i]
+        rhs[n + i] = -inv_residual[i] / inv_scale[i]
+    solution = lstsq_small(system, rhs)
+    step = np.zeros(n)
+    for j in range(n):
+        step[j] = solution[j] * xscale[j]
+    return step
+
+
+@nb.njit(**INNER)
+def _invariants_at(invariants, psi, x, mode, p, xscale, r, grad, work, r2):
+    c, s = math.cos(psi), math.sin(psi)
+    invariants(psi, c, s, x, mode, p, r)
+    n = x.size
+    for j in range(n):
+        for i in range(n):
+            work[i] = x[i]
+        h = 1e-7 * max(abs(x[j]), xscale[j])
+        work[j] = x[j] + h
+        invariants(psi, c, s, work, mode, p, r2)
+        for i in range(r.size):
+            grad[i, j] = r2[i]
+        work[j] = x[j] - h
+        invariants(psi, c, s, work, mode, p, r2)
+        for i in range(r.size):
+            grad[i, j] = (grad[i, j] - r2[i]) / (2.0 * h)
+
+
+@nb.njit(**JIT)
+def solve_one(integrate, rhs, jac, signals, switches, transition, invariants, p, x0, mode0, kinks, pi, pf, xscale,
+              harm, integ, ext, sig_scale, sw_kind, sw_scale, inv_scale, x_out, mode_out, monodromy, quad, extremes,
+              out, counters):
+    """The periodic orbit of one model by a run-in and Newton shooting on one window.
+
+    The run-in integrates from the guess (x0, mode0) at psi = 0 to the first crossing of
+    switch ``pi[PI_RUN_IN]`` (a sqrt-law crossing, which wipes out a transient; -1: none).
+    The window [psi_w, psi_w + 2 pi] that starts there is integrated with the variational
+    equation; Newton's method on its periodicity residual (with the model's invariants)
+    converges in one or two windows on a damper. ``x_out``/``mode_out`` receive the orbit
+    at psi = 0, ``monodromy`` the window's monodromy matrix (its eigenvalues are the
+    Floquet multipliers), ``quad`` and ``extremes`` the last window's quadratures and
+    extremes, ``out`` the OUT_* numbers.
+    """
+    n = x0.size
+    rtol = pf[PF_RTOL]
+    tolerance = pf[PF_TOLERANCE]
+    atol = rtol * xscale
+    sig_tol = rtol * sig_scale
+    sw_tol = 1e-3 * rtol * sw_scale
+    ci = np.zeros(N_CI, dtype=np.int64)
+    ci[CI_ORDERS] = pi[PI_ORDERS]
+    ci[CI_HAS_JAC] = pi[PI_HAS_JAC]
+    ci[CI_MAX_STEPS] = pi[PI_MAX_STEPS]
+    ci[CI_MAX_EVENTS] = pi[PI_MAX_EVENTS]
+    cf = np.zeros(N_CF)
+    cf[CF_RTOL] = rtol
+    cf[CF_H0] = 1e-2
+    info = np.zeros(N_INFO)
+    empty_i = np.zeros(0, dtype=np.int64)
+    no_grid = np.zeros(0)
+    no_grid_x = np.zeros((0, n))
+    no_grid_m = np.zeros((0, mode0.size), dtype=np.int64)
+    no_grid_s = np.zeros((0, sig_scale.size))
+    dummy_quad = np.zeros(1)
+    dummy_ext = np.zeros((1, 4))
+    phi = np.eye(n)
+    x = x0.copy()
+    mode = mode0.copy()
+    nfev = 0
+    njev = 0
+    events = 0
+    # ---------------------------------------------------------------------- run-in
+    psi_w = 0.0
+    run_in = pi[PI_RUN_IN]
+    if run_in >= 0:
+        ci[CI_STOP_SWITCH] = run_in
+        ci[CI_VARIATIONAL] = 0
+        stops = np.empty(kinks.size + 1)
+        stops[: kinks.size] = kinks
+        stops[kinks.size] = TWO_PI
+        integrate(rhs, jac, signals, switches, transition, p, x, mode, 0.0, stops, ci, cf, atol, empty_i, empty_i,
+                  empty_i, sig_tol, sw_kind, sw_tol, dummy_quad, dummy_ext, phi, no_grid, no_grid_x, no_grid_m,
+                  no_grid_s, info, counters)
+        nfev += int(info[INFO_NFEV])
+        events += int(info[INFO_EVENTS])
+        cf[CF_H0] = info[INFO_H]
+        if info[INFO_STATUS] != OK:
+            out[OUT_STATUS] = info[INFO_STATUS]
+            out[OUT_SWITCH] = info[INFO_SWITCH]
+            out[OUT_FAIL_PSI] = info[INFO_FAIL_PSI]
+            out[OUT_NFEV] = nfev
+            out[OUT_RESIDUAL] = math.inf
+            return
+        psi_w = info[INFO_PSI]
+        if psi_w >= TWO_PI:
+            psi_w = 0.0
+    # ---------------------------------------------------------------------- Newton on the window
+    stops = window_stops(kinks, psi_w)
+    grid = np.array([TWO_PI])
+    grid_x = np.zeros((1, n))
+    grid_m = np.zeros((1, mode0.size), dtype=np.int64)
+    grid_s = np.zeros((1, sig_scale.size))
+    ci[CI_STOP_SWITCH] = -1
+    ci[CI_VARIATIONAL] = 1
+    n_inv = inv_scale.size
+    inv_r = np.zeros(n_inv)
+    inv_r2 = np.zeros(n_inv)
+    inv_grad = np.zeros((n_inv, n))
+    work = np.zeros(n)
+    xw = np.zeros(n)
+    mw = mode.copy()
+    residual = math.inf
+    iterations = 0
+    status = OK
+    polish = True
+    max_iterations = pi[PI_MAX_ITERATIONS]
+    while iterations < max_iterations:
+        iterations += 1
+        for i in range(n):
+            xw[i] = x[i]
+            for j in range(n):
+                phi[i, j] = 1.0 if i == j else 0.0
+        for i in range(mode.size):
+            mw[i] = mode[i]
+        integrate(rhs, jac, signals, switches, transition, p, xw, mw, psi_w, stops, ci, cf, atol, harm, integ, ext,
+                  sig_tol, sw_kind, sw_tol, quad, extremes, phi, grid, grid_x, grid_m, grid_s, info, counters)
+        nfev += int(info[INFO_NFEV])
+        njev += int(info[INFO_NJEV])
+        events += int(info[INFO_EVENTS])
+        status = int(info[INFO_STATUS])
+        if status != OK:
+            out[OUT_SWITCH] = info[INFO_SWITCH]
+            out[OUT_FAIL_PSI] = info[INFO_FAIL_PSI]
+            break
+        for i in range(n):
+            for j in range(n):
+                monodromy[i, j] = phi[i, j]
+        gap = xw - x
+        residual = 0.0
+        for i in range(n):
+            residual = max(residual, abs(gap[i]) / xscale[i])
+        if n_inv > 0:
+            _invariants_at(invariants, psi_w, x, mode, p, xscale, inv_r, inv_grad, work, inv_r2)
+            for i in range(n_inv):
+                residual = max(residual, abs(inv_r[i]) / inv_scale[i])
+        step = newton_step(monodromy, gap, inv_r, inv_grad, xscale, inv_scale)
+        if residual <= tolerance:
+            norm = 0.0
+            for i in range(n):
+                for j in range(n):
+                    norm = max(norm, abs(monodromy[i, j]) * xscale[j] / xscale[i])
+            if polish and norm > 1e-6 and iterations < max_iterations:
+                # A weakly contracting map keeps a defect of about the residual on the whole
+                # window; one more window from the Newton update removes it.
+                polish = False
+                for i in range(n):
+                    x[i] += step[i]
+                continue
+            break
+        limit = 0.0
+        for i in range(n):
+            limit = max(limit, abs(step[i]) / xscale[i])
+        if limit > 1.0:  # far from the orbit Newton may overshoot: at most one scale a step
+            for i in range(n):
+                step[i] /= limit
+        for i in range(n):
+            x[i] += step[i]
+        for i in range(mode.size):
+            mode[i] = mw[i]
+        cf[CF_H0] = info[INFO_H]
+    if status == OK and residual > tolerance:
+        status = NOT_CONVERGED
+    for i in range(n):
+        x_out[i] = grid_x[0, i] if psi_w > 0.0 else xw[i]
+    for i in range(mode.size):
+        mode_out[i] = grid_m[0, i] if psi_w > 0.0 else mw[i]
+    out[OUT_ITERATIONS] = iterations
+    out[OUT_RESIDUAL] = residual
+    out[OUT_NFEV] = nfev
+    out[OUT_STATUS] = status
+    out[OUT_PSI_W] = psi_w
+    out[OUT_EVENTS] = events
+    out[OUT_NJEV] = njev
+
+
+_ONE = types.void(INTEGRATE_TYPE, *KERNEL_ARGS, V, V, I64, V, I64, V, V, I64, I64, I64, V, I64, V, V, V, I64, M2, V,
+                  M2, V, I64)
+
+
+I2 = types.int64[:, ::1]
+_BATCH = types.void(INTEGRATE_TYPE, *KERNEL_ARGS, M2, M2, I2, M2, I64, I64, V, M2, I64, I64, I64, M2, I64, M2, M2,
+                    M2, I2, M3, M2, M3, M2, I2, types.int64)
+
+
+@nb.njit(parallel=True, **JIT)
+def _solve_batch(integrate, rhs, jac, signals, switches, transition, invariants, P, X0, MODE0, KINKS, n_kinks, pi, pf,
+                 XSCALE, harm, integ, ext, SIG_SCALE, sw_kind, SW_SCALE, INV_SCALE, X_OUT, MODE_OUT, MONODROMY, QUAD,
+                 EXTREMES, OUT, COUNTERS, chunk):
+    """:func:`solve_periodic` for every row of P (one case a row), in parallel over all
+    cores without the GIL. Rows are independent: results do not depend on their order or
+    on the number of threads. ``chunk`` rows go to a thread at a time."""
+    n_cases = P.shape[0]
+    n_chunks = (n_cases + chunk - 1) // chunk
+    for c in nb.prange(n_chunks):
+        for row in range(c * chunk, min((c + 1) * chunk, n_cases)):
+            kinks = KINKS[row, : n_kinks[row]].copy()
+            solve_one(integrate, rhs, jac, signals, switches, transition, invariants, P[row], X0[row], MODE0[row],
+                      kinks, pi, pf, XSCALE[row], harm, integ, ext, SIG_SCALE[row], sw_kind, SW_SCALE[row],
+                      INV_SCALE[row],
+                      X_OUT[row], MODE_OUT[row], MONODROMY[row], QUAD[row], EXTREMES[row], OUT[row], COUNTERS[row])
+
+
+_SAMPLE = types.void(INTEGRATE_TYPE, *KERNEL_ARGS[:5], V, V, I64, V, V, I64, V, V, I64, I64, I64, V, I64, V, M2,
+                     types.int64[:, ::1], M2, V, I64)
+
+
+@nb.njit(**JIT)
+def _sample(integrate, rhs, jac, signals, switches, transition, p, x0, mode0, kinks, grid, pi, pf, xscale, harm, integ,
+            ext, sig_scale, sw_kind, sw_scale, grid_x, grid_mode, grid_sig, info, counters):
+    """States, modes and signals of the orbit through (x0, mode0) at psi = 0, at sorted
+    azimuths ``grid`` in [0, 2 pi] (the stops are the kinks, the grid and 2 pi)."""
+    n = x0.size
+    rtol = pf[PF_RTOL]
+    ci = np.zeros(N_CI, dtype=np.int64)
+    ci[CI_ORDERS] = 0
+    ci[CI_HAS_JAC] = pi[PI_HAS_JAC]
+    ci[CI_STOP_SWITCH] = -1
+    ci[CI_MAX_STEPS] = pi[PI_MAX_STEPS]
+    ci[CI_MAX_EVENTS] = pi[PI_MAX_EVENTS]
+    cf = np.zeros(N_CF)
+    cf[CF_RTOL] = rtol
+    cf[CF_H0] = 1e-2
+    inner = grid[(grid > 0.0) & (grid < TWO_PI)]
+    stops = np.unique(np.concatenate((kinks, inner, np.array([TWO_PI]))))
+    x = x0.copy()
+    mode = mode0.copy()
+    empty = np.zeros(0, dtype=np.int64)
+    phi = np.eye(n)
+    integrate(rhs, jac, signals, switches, transition, p, x, mode, 0.0, stops, ci, cf, rtol * xscale, empty, empty,
+              empty, rtol * sig_scale, sw_kind, 1e-3 * rtol * sw_scale, np.zeros(1), np.zeros((1, 4)), phi, grid,
+              grid_x, grid_mode, grid_sig, info, counters)
+    _ = harm, integ, ext
+
+
+class _Lazy:
+    """A compiled entry point with one explicit signature, compiled (or loaded from the
+    cache) on first use rather than at import: ``semidamp solve`` never pays for the batch
+    solver, and ``import semidamp`` stays light. The signature's first-class function
+    types let every model's kernels share the one compiled solver."""
+
+    def __init__(self, dispatcher, signature) -> None:
+        self.dispatcher = dispatcher
+        self.signature = signature
+        self.ready = False
+
+    def __call__(self, *args):
+        if not self.ready:
+            start_background_compile()
+            self.dispatcher.compile(self.signature)
+            self.dispatcher.disable_compile()
+            self.ready = True
+        return self.dispatcher(compiled_integrate(), *args)
+
+
+#: The periodic orbit of one model by a run-in and Newton shooting on one window (see
+#: :func:`solve_one`).
+solve_periodic = _Lazy(solve_one, _ONE)
+solve_batch = _Lazy(_solve_batch, _BATCH)
+sample = _Lazy(_sample, _SAMPLE)
+
+__all__ = ["N_OUT", "N_PF", "N_PI", "OUT_EVENTS", "OUT_FAIL_PSI", "OUT_ITERATIONS", "OUT_NFEV", "OUT_NJEV",
+           "OUT_PSI_W", "OUT_RESIDUAL", "OUT_STATUS", "OUT_SWITCH", "PF_RTOL", "PF_TOLERANCE", "PI_HAS_JAC",
+           "PI_MAX_EVENTS", "PI_MAX_ITERATIONS", "PI_MAX_STEPS", "PI_ORDERS", "PI_RUN_IN", "INFO_PSI", "INFO_STATUS",
+           "sample", "solve_batch", "solve_periodic", "window_stops"]
