@@ -18,7 +18,7 @@ def figure(study, number):
 
 
 def test_every_figure_of_the_paper_is_there(study):
-    assert [f.number for f in study.figures] == list(range(4, 14))
+    assert [f.number for f in study.figures] == list(range(4, 17))
     assert len(study.results) >= 70
     assert all(r.solution.report.converged for r in study.results.values())
 

@@ -18,12 +18,12 @@ def out(tmp_path_factory):
 
 
 def test_reproduce_writes_every_figure_its_data_and_the_report(out):
-    for n in range(4, 14):
+    for n in range(4, 17):
         for suffix in (".png", ".svg", ".csv", "_summary.csv"):
             assert (out / f"fig{n:02d}{suffix}").stat().st_size > 0
     assert not [p for p in out.iterdir() if p.name.startswith(".semidamp-")]  # no staging left behind
     page = (out / "report.html").read_text()
-    assert page.count("data:image/png;base64,") == 10
+    assert page.count("data:image/png;base64,") == 13
     assert "does not hold" not in page and page.count("holds") >= 11
     assert "This project's choice" in page and "markedly" in page
 

@@ -35,6 +35,17 @@ GRID_COLUMNS = [
     ("flow_valve", "flow_valve_m3_per_s"),
     ("flow_compressibility", "flow_compressibility_m3_per_s"),
 ]
+#: Columns added where the model has them (two chambers, relief poppets, an actuator).
+OPTIONAL_COLUMNS = [
+    ("pressure_1", "pressure_1_Pa"),
+    ("pressure_2", "pressure_2_Pa"),
+    ("flow_relief", "flow_relief_m3_per_s"),
+    ("lift_a", "lift_a_m"),
+    ("lift_b", "lift_b_m"),
+    ("opening_command", "opening_command"),
+    ("opening", "opening"),
+    ("friction_force", "friction_force_N"),
+]
 
 
 @dataclass
@@ -74,15 +85,27 @@ class Result:
         """Outputs on a uniform azimuth grid over [0, 360] deg, ``points`` including both ends."""
         return self.solution.grid(points or self.case.points)
 
+    def csv_columns(self) -> list[tuple[str, str]]:
+        """(output, header) of the CSV grid: the paper's quantities, then what the model adds."""
+        model = self.solution.model
+        extra = []
+        if getattr(model, "two_chamber", False):
+            extra += OPTIONAL_COLUMNS[:2]
+        if getattr(model, "relief", None) is not None:
+            extra += OPTIONAL_COLUMNS[2:5]
+        if getattr(model, "actuator", None) is not None:
+            extra += OPTIONAL_COLUMNS[5:7]
+        if getattr(model, "friction", None) is not None:
+            extra += OPTIONAL_COLUMNS[7:]
+        return GRID_COLUMNS + extra
+
     def write_csv(self, path: str | Path, points: int | None = None) -> None:
         """Write the grid as CSV (one row per azimuth), atomically."""
         grid = self.grid(points)
         grid = dict(grid, azimuth=np.degrees(grid["azimuth"]))
-        atomic_write_rows(
-            path,
-            [header for _, header in GRID_COLUMNS],
-            zip(*(grid[name] for name, _ in GRID_COLUMNS), strict=True),
-        )
+        columns = self.csv_columns()
+        atomic_write_rows(path, [header for _, header in columns], zip(*(grid[name] for name, _ in columns),
+                                                                        strict=True))
 
     def plot(self, **kwargs):
         """Force, velocity and valve activity over azimuth and the two loops (Matplotlib figure)."""

@@ -362,9 +362,6 @@ def build_restrictor(spec, fluid: Fluid) -> AbstractRestrictor:
         missing = [k for k in ("max_area", "crack_pressure", "full_open_pressure") if k not in spec["relief"]]
         if missing:
             raise InputError(f"[relief] needs {', '.join('relief.' + k for k in missing)}.")
-        for key in ("seat_diameter", "damping_ratio"):
-            if key in spec["relief"]:
-                raise InputError(f"relief.{key} belongs to relief.model = 'dynamic'.")
         relief = ReliefValve(_get(spec, "relief", "max_area"), _get(spec, "relief", "crack_pressure"),
                              _get(spec, "relief", "full_open_pressure"),
                              _get(spec, "relief", "discharge_coefficient"), fluid.density)

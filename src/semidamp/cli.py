@@ -34,7 +34,8 @@ def build_parser() -> argparse.ArgumentParser:
     solve.add_argument("--json", action="store_true", help="print one JSON object (SI units)")
     solve.add_argument("--csv", metavar="FILE", help="write F_D, dp, flows, ... on a uniform azimuth grid")
     solve.add_argument("--plot", metavar="FILE", help="write a figure (PNG, SVG or PDF by extension)")
-    reproduce = commands.add_parser("reproduce", help="regenerate the paper's Figs. 4-13 and an HTML report")
+    reproduce = commands.add_parser("reproduce", help="regenerate the paper's Figs. 4-13, three figures beyond "
+                                                     "it (14-16) and an HTML report")
     reproduce.add_argument("--out", metavar="DIR", default="semidamp-paper",
                            help="output folder (default: ./semidamp-paper)")
     reproduce.add_argument("--quiet", action="store_true", help="no progress bars")
@@ -121,7 +122,7 @@ def run_reproduce(args: argparse.Namespace) -> int:
     if target.exists() and not target.is_dir():
         raise InputError(f"--out {args.out}: this is a file, not a folder.")
     out = reproduce(target, progress=not args.quiet)
-    print(f"wrote Figs. 4-13 (PNG, SVG, CSV) and {out / 'report.html'}")
+    print(f"wrote Figs. 4-16 (PNG, SVG, CSV) and {out / 'report.html'}")
     return 0
 
 

@@ -1,4 +1,6 @@
-"""The source paper's case studies (Figs. 4-13) as data, and the checks of its statements.
+"""The source paper's case studies (Figs. 4-13) and three beyond it (Figs. 14-16: relief
+valve dynamics, charge pressure with air, servo-valve bandwidth) as data, and the checks
+of their statements.
 
 Each figure is described by the cases it needs (case-file mappings) and a function that
 turns their solutions into the numbers behind the figure and the paper's statements,
@@ -71,7 +73,38 @@ def all_cases() -> dict[str, dict]:
     for convention in ("shift", "eq30"):
         for phi in SWEEP_PHASES_DEG:
             cases.setdefault(sweep_key(convention, phi), harmonic(3, phi, convention=convention))
+    cases.update(real_damper_cases())
     return cases
+
+
+# ----------------------------------------------------------------------------- beyond the paper
+#: Fig. 14: a lag damper with relief valves, as the measured loops of the paper's Fig. 1a
+RELIEF_STATIC = {"max_area": 3e-5, "crack_pressure": 3.0e6, "full_open_pressure": 3.6e6}
+RELIEF_DYNAMIC = dict(RELIEF_STATIC, model="dynamic", mass=0.004, seat_diameter=0.006, damping_ratio=0.7)
+TWO_CHAMBERS = {"model": "two-chamber", "charge_pressure": 3.0e6}
+#: Fig. 15: charge pressure (Pa) and air fraction on the Fig. 4a damper
+CHARGES = ((3.0e6, 0.0), (3.0e6, 0.01), (0.5e6, 0.01), (0.2e6, 0.02))
+#: Fig. 16: the Table 1 schedule through first-order actuators of these bandwidths (Hz)
+BANDWIDTHS = (100.0, 30.0, 10.0)
+
+
+def real_damper_cases() -> dict[str, dict]:
+    """The cases of Figs. 14-16: the real damper's parts (MODEL.md section 8)."""
+    cases = {"relief-none": {"damper": TWO_CHAMBERS},
+             "relief-static": {"damper": TWO_CHAMBERS, "relief": RELIEF_STATIC},
+             "relief-dynamic": {"damper": TWO_CHAMBERS, "relief": RELIEF_DYNAMIC}}
+    for p0, alpha in CHARGES:
+        cases[charge_key(p0, alpha)] = {"valve": {"kind": "orifice", "diameter": FIG4_DIAMETER},
+                                        "damper": {"model": "two-chamber", "charge_pressure": p0},
+                                        "fluid": {"air_fraction": alpha}}
+    for bandwidth in BANDWIDTHS:
+        cases[f"actuator-{bandwidth:g}Hz"] = {"activity": TABLE1,
+                                              "actuator": {"kind": "first-order", "bandwidth": bandwidth}}
+    return cases
+
+
+def charge_key(p0: float, alpha: float) -> str:
+    return f"charge-{p0 / 1e6:g}MPa-air{alpha:g}"
 
 
 @dataclass
@@ -85,7 +118,11 @@ class Statement:
 
 @dataclass
 class FigureData:
-    """What a figure shows: its solutions, settings, choices, table rows and statements."""
+    """What a figure shows: its solutions, settings, choices, table rows and statements.
+
+    ``beyond`` marks a figure beyond the paper's scope (the real damper's parts): its
+    statements are this project's findings, checked the same way.
+    """
 
     number: int
     title: str
@@ -95,6 +132,7 @@ class FigureData:
     results: dict[str, Result] = field(default_factory=dict)
     statements: list[Statement] = field(default_factory=list)
     extra: dict[str, Any] = field(default_factory=dict)
+    beyond: bool = False
 
 
 @dataclass
@@ -346,13 +384,120 @@ def figure13(r: dict[str, Result]) -> FigureData:
     )
 
 
+def figure14(r: dict[str, Result]) -> FigureData:
+    keys = ["relief-none", "relief-static", "relief-dynamic"]
+    none, static, dynamic = (r[k].summary for k in keys)
+    cap = 0.0035 * RELIEF_STATIC["crack_pressure"]
+    slopes = {k: loading_slopes(r[k]) for k in keys[1:]}
+    return FigureData(
+        14, "A lag damper with relief valves: static and dynamic poppets",
+        "Force-velocity loops of the two-chamber damper (p0 = 3 MPa) without relief valves, with the static "
+        "relief law and with a pair of relief poppets of finite mass: the curve rises steeply (the orifice's "
+        "square law) and then shallowly once the relief opens, as the measured loops of the paper's Fig. 1a.",
+        f"Table 2 slot valve, two chambers at 3 MPa; relief {RELIEF_STATIC['max_area'] * 1e6:g} mm^2, cracking "
+        f"at 3.0 MPa, fully open at 3.6 MPa; poppets of {RELIEF_DYNAMIC['mass'] * 1e3:g} g, seat "
+        f"{RELIEF_DYNAMIC['seat_diameter'] * 1e3:g} mm, damping ratio {RELIEF_DYNAMIC['damping_ratio']}",
+        "The poppet's spring and preload follow from the static law's pressures (so a massless poppet is the "
+        "static valve); its stroke is the lift whose curtain area is the maximum area.",
+        results={k: r[k] for k in keys},
+        statements=[
+            Statement("the relief valves cap the force near A_P p_crack", bool(static.peak_force < 1.05 * cap
+                                                                              < none.peak_force),
+                      f"peak without relief {quantity(none.peak_force, 'N')}, static {quantity(static.peak_force, 'N')}"
+                      f", A_P p_crack = {quantity(cap, 'N')}"),
+            Statement("once open, the force-velocity curve is shallower than below the cracking pressure",
+                      bool(all(after < 0.5 * before for before, after in slopes.values())),
+                      "; ".join(f"{k}: dF/dv {quantity(b, 'N s/m')} below, {quantity(a, 'N s/m')} above"
+                                for k, (b, a) in slopes.items())),
+            Statement("the poppets' inertia lets the force overshoot the static relief",
+                      bool(dynamic.peak_force > static.peak_force),
+                      f"peak static {quantity(static.peak_force, 'N')}, dynamic {quantity(dynamic.peak_force, 'N')}; "
+                      f"open {number(100 * static.relief_open_fraction)} % and "
+                      f"{number(100 * dynamic.relief_open_fraction)} % of the cycle; the poppets ring on their "
+                      f"seats ({r['relief-dynamic'].solution.report.events} lift-offs, seatings and switch "
+                      "landings a cycle)"),
+        ],
+        beyond=True,
+    )
+
+
+def loading_slopes(result: Result) -> tuple[float, float]:
+    """dF/dv of the loading branch (psi from 270 to 360 deg, v rising to its maximum) below
+    and above the relief's cracking force, by least squares."""
+    g = result.grid(1441)
+    branch = slice(1080, 1441)
+    v, f = g["velocity"][branch], g["force"][branch]
+    crack = 0.0035 * RELIEF_STATIC["crack_pressure"]
+    below = (f > 0.2 * crack) & (f < 0.8 * crack)
+    above = f > 1.0 * crack
+    return float(np.polyfit(v[below], f[below], 1)[0]), float(np.polyfit(v[above], f[above], 1)[0])
+
+
+def figure15(r: dict[str, Result]) -> FigureData:
+    keys = [charge_key(p0, a) for p0, a in CHARGES]
+    hyst = [hysteresis(r[k]) for k in keys]
+    peaks = [r[k].peak_force for k in keys]
+    lows = [r[k].summary.chamber_pressure_min for k in keys]
+    return FigureData(
+        15, "Charge pressure and entrained air on the loops of Fig. 4a",
+        "Force-velocity loops of the Fig. 4a damper (orifice 3.5 mm, beta0) with two chambers at a charge "
+        "pressure p0 and the oil's entrained air alpha: a low charge lets the expanding chamber's air grow, "
+        "whose modulus falls with the pressure, and the loop opens.",
+        "orifice d_o = 3.5 mm, beta0, two chambers; (p0, alpha) = " + ", ".join(
+            f"({number(p0 / 1e6)} MPa, {a:g})" for p0, a in CHARGES),
+        "The modulus of oil with air: E = E_l (1 + r)/(1 + r E_l/(n P)), r the gas-to-liquid volume ratio at P "
+        "(polytropic index n = 1).",
+        results={k: r[k] for k in keys},
+        statements=[
+            Statement("less charge and more air give more hysteresis", _increasing(hyst),
+                      f"loop area / (F_max v_max): {quantities(hyst)}"),
+            Statement("the peak force hardly changes", bool(max(peaks) < 1.02 * min(peaks)),
+                      f"peak force {quantities(peaks, 'N')}"),
+            Statement("the air keeps the expanding chamber above the floor", bool(min(lows) > 1.0),
+                      f"lowest chamber pressure {quantities(lows, 'Pa')}"),
+        ],
+        extra={"hysteresis": hyst},
+        beyond=True,
+    )
+
+
+def figure16(r: dict[str, Result]) -> FigureData:
+    base, ideal = r["nominal"].harmonics, r["perturbed"].harmonics
+    keys = [f"actuator-{b:g}Hz" for b in BANDWIDTHS]
+    kept = {}
+    for k in ["perturbed", *keys]:
+        h = r[k].harmonics
+        kept[k] = ((h.amplitude[2] - base.amplitude[2]) / (ideal.amplitude[2] - base.amplitude[2]),
+                   (base.amplitude[3] - h.amplitude[3]) / (base.amplitude[3] - ideal.amplitude[3]))
+    text = "; ".join(f"{k.removeprefix('actuator-')}: 2R gain {number(100 * g)} %, 3R reduction {number(100 * d)} %"
+                     for k, (g, d) in kept.items() if k != "perturbed")
+    return FigureData(
+        16, "The Table 1 schedule through a valve actuator",
+        "The 2R and 3R force harmonics of the Table 1 schedule when the valve follows it through a first-order "
+        "actuator of 100, 30 and 10 Hz bandwidth, against the ideal valve (and the passive damper): how much of "
+        "the 2R gain and of the 3R reduction survives. The Argand diagram shows the harmonics; the table the "
+        "fractions.",
+        "Table 2 slot valve; activity of Table 1 as the command of du/dt = 2 pi f_b (u_cmd - u)",
+        results={"nominal": r["nominal"], "perturbed": r["perturbed"], **{k: r[k] for k in keys}},
+        statements=[
+            Statement("a 100 Hz actuator keeps most of the 2R gain and the 3R reduction",
+                      bool(abs(kept[keys[0]][0] - 1) < 0.1 and abs(kept[keys[0]][1] - 1) < 0.1), text),
+            Statement("a 10 Hz actuator changes the harmonics markedly",
+                      bool(abs(kept[keys[-1]][0] - 1) > 0.2 or abs(kept[keys[-1]][1] - 1) > 0.2), text),
+        ],
+        extra={"kept": kept},
+        beyond=True,
+    )
+
+
 BUILDERS: list[Callable[[dict[str, Result]], FigureData | list[FigureData]]] = [
-    figure4, figure5, figure6, figure7, figure8, figure9, figure10, figures11_12, figure13,
+    figure4, figure5, figure6, figure7, figure8, figure9, figure10, figures11_12, figure13, figure14, figure15,
+    figure16,
 ]
 
 
 def compute(progress: bool = False, workers: int | None = None) -> PaperStudy:
-    """Solve every case of Figs. 4-13 once and build the figures' data."""
+    """Solve every case of Figs. 4-16 once and build the figures' data."""
     cases = all_cases()
     loaded = [load_case(mapping, name=key) for key, mapping in cases.items()]
     solved = solve_many(loaded, workers=workers, progress=progress)

@@ -135,8 +135,13 @@ class DynamicRelief:
 
 @dataclass(frozen=True)
 class Replenishment:
-    """Anti-cavitation check valves from a compensator at ``pressure`` (Pa absolute): a
-    chamber below pressure - crack_pressure draws Q = C_D area sqrt(2 (p_c - crack - p)/rho)."""
+    """Anti-cavitation check valves from a compensator at ``pressure`` (Pa absolute).
+
+    A chamber at p draws Q = C_D A(d) sqrt(2 d / rho), d = p_c - p, with the area opening
+    linearly from 0 at d = crack_pressure to ``area`` over ``opening_span`` beyond it (the
+    poppet's spring; default: the larger of the cracking pressure and 2 % of p_c), so the
+    flow starts smoothly rather than with the corner of a square root.
+    """
 
     pressure: float  # Pa
     crack_pressure: float = 0.0  # Pa
@@ -157,6 +162,11 @@ class Replenishment:
     @property
     def flow_constant(self) -> float:
         return self.discharge_coefficient * self.area * math.sqrt(2.0 / self.density)
+
+    @property
+    def opening_span(self) -> float:
+        """Pa beyond the cracking pressure over which the area opens fully."""
+        return max(self.crack_pressure, 0.02 * self.pressure)
 
 
 @dataclass(frozen=True)

@@ -3,7 +3,7 @@
 The only module that imports Matplotlib. It uses the object-oriented API (no pyplot
 state), so it runs headless; every function takes results (from :func:`semidamp.solve`)
 and returns a :class:`matplotlib.figure.Figure`, so users build their own figures from
-their own cases. :func:`paper_figure` draws the source paper's Figs. 4-13.
+their own cases. :func:`paper_figure` draws the source paper's Figs. 4-13 and Figs. 14-16 beyond it.
 """
 
 from __future__ import annotations
@@ -417,7 +417,7 @@ def plot_result(result, points: int = POINTS) -> Figure:
 
 
 def paper_figure(data) -> Figure:
-    """One of the paper's Figs. 4-13 from its :class:`semidamp.paper.FigureData`."""
+    """One of Figs. 4-16 from its :class:`semidamp.paper.FigureData`."""
     r = data.results
     n = data.number
     if n in (4, 5):
@@ -469,7 +469,87 @@ def paper_figure(data) -> Figure:
         for ax in axes:
             label_loops(ax)
         return freeze_layout(fig)
+    if n == 14:
+        return _relief_figure(data)
+    if n == 15:
+        keys = list(r)
+        g = _grid(r[keys[0]])
+        scale = (np.max(np.abs(g["velocity"])), np.max(np.abs(g["force"])))
+        fig = Figure(figsize=(12, 3.8), layout="constrained")
+        axes = fig.subplots(1, len(keys), sharex=True, sharey=True)
+        for ax, key, letter in zip(axes, keys, "abcd", strict=False):
+            loops([r[key]], "velocity", scale=scale, ax=ax)
+            case = r[key].case
+            ax.set_title(rf"15{letter}: $p_0$ = {number(case.geometry.charge_pressure / 1e6)} MPa, "
+                         rf"$\alpha$ = {case.fluid.air_fraction:g}", fontsize=10)
+            if letter != "a":
+                ax.set_ylabel("")
+        return fig
+    if n == 16:
+        return _actuator_figure(data)
     raise ValueError(f"no paper figure {n}.")
+
+
+def _relief_figure(data) -> Figure:
+    """Fig. 14: force-velocity loops with and without relief valves, and the poppets' lift."""
+    r = data.results
+    fig = Figure(figsize=(12, 4.8), layout="constrained")
+    left, right = fig.subplots(1, 2)
+    # the static law last, on top: the poppets' loop follows it except where they ring
+    styles = [{"color": "0.6", "lw": 1.0}, {"ls": "-", "color": "tab:red", "lw": 1.0},
+              {"ls": "--", "color": "k", "lw": 1.4}]
+    names = ["no relief valve", "relief poppets (dynamic)", "static relief law"]
+    loops([r["relief-none"], r["relief-dynamic"], r["relief-static"]], "velocity", names, styles, ax=left)
+    dynamic = _grid(r["relief-dynamic"])
+    psi = np.degrees(dynamic["azimuth"])
+    relief = r["relief-dynamic"].solution.model.relief
+    static = _grid(r["relief-static"])
+    law = relief.max_lift * np.clip((np.abs(static["pressure_difference"]) - relief.crack_pressure)
+                                    / (relief.full_open_pressure - relief.crack_pressure), 0.0, 1.0)
+    right.plot(psi, dynamic["lift_a"] * 1e3, color="tab:red", lw=1.0, label="poppet a (opens for $p_1 > p_2$)")
+    right.plot(psi, dynamic["lift_b"] * 1e3, color="tab:blue", lw=1.0, label="poppet b (opens for $p_2 > p_1$)")
+    right.plot(np.degrees(static["azimuth"]), law * 1e3, "--", color="k", lw=1.4, label="static law (both valves)")
+    right.set(xlabel=AZIMUTH, ylabel="poppet lift [mm]", xlim=(0, 360), xticks=np.arange(0, 361, 45))
+    right.grid(alpha=0.3)
+    right.legend(fontsize="small", loc="upper right")
+    return fig
+
+
+def _actuator_figure(data) -> Figure:
+    """Fig. 16: 2R and 3R of the Table 1 schedule through actuators, and what survives."""
+    r = data.results
+    fig = Figure(figsize=(12, 5.2), layout="constrained")
+    left, right = fig.subplots(1, 2)
+    keys = list(r)
+    labels = {"nominal": "passive", "perturbed": "ideal valve"}
+    markers = "osD^vx"
+    for i, key in enumerate(keys):
+        h = r[key].harmonics
+        label = labels.get(key, key.removeprefix("actuator-").replace("Hz", " Hz actuator"))
+        colour = f"C{i}"
+        for k, fill in ((2, colour), (3, "none")):
+            left.plot(h.cos[k], h.sin[k], markers[i % len(markers)], ms=8, mfc=fill, mec=colour,
+                      label=f"{label}" if k == 2 else None)
+            left.annotate(f"{k}R", (h.cos[k], h.sin[k]), xytext=(5, 4), textcoords="offset points", fontsize=8,
+                          color=colour)
+    left.axhline(0, color="0.7", lw=0.6)
+    left.axvline(0, color="0.7", lw=0.6)
+    left.set(xlabel=r"cosine component $F_{C,k}$ [N]", ylabel=r"sine component $F_{S,k}$ [N]",
+             title="2R (filled) and 3R (open) of the force")
+    left.set_aspect("equal", adjustable="datalim")
+    left.grid(alpha=0.3)
+    left.legend(fontsize="small")
+    kept = data.extra["kept"]
+    names = [k for k in kept if k != "perturbed"]
+    x = np.arange(len(names))
+    right.bar(x - 0.18, [100 * kept[k][0] for k in names], 0.36, label="2R gain kept", color="tab:blue")
+    right.bar(x + 0.18, [100 * kept[k][1] for k in names], 0.36, label="3R reduction kept", color="tab:orange")
+    right.axhline(100, color="k", lw=0.8, ls="--")
+    right.set_xticks(x, [k.removeprefix("actuator-").replace("Hz", " Hz") for k in names])
+    right.set(xlabel="actuator bandwidth", ylabel="of the ideal valve's effect [%]")
+    right.grid(alpha=0.3, axis="y")
+    right.legend(fontsize="small")
+    return fig
 
 
 # ----------------------------------------------------------------------------- studies

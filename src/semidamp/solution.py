@@ -30,7 +30,8 @@ class SolverReport:
     ``floquet_multipliers`` its eigenvalues (re, im), largest first: inside the unit circle
     the orbit is stable, a multiplier 1 belongs to a conserved quantity. ``status`` is
     ``"ok"``, ``"not-converged"`` or ``"invalid-input"`` (the solution left the model's
-    valid range, e.g. a chamber pressure below the floor).
+    valid range, e.g. a chamber pressure below the floor). ``events`` counts the mode
+    changes (a poppet seating or lifting) and switch landings of the last period.
     """
 
     method: str
@@ -47,6 +48,7 @@ class SolverReport:
     status: str = "ok"
     monodromy: tuple[tuple[float, ...], ...] | None = None
     floquet_multipliers: tuple[tuple[float, float], ...] = ()
+    events: int = 0
 
     def to_dict(self) -> dict[str, Any]:
         out = asdict(self)

@@ -252,6 +252,9 @@ class KernelModel(AbstractModel):
     def initial_state(self):
         return np.array(self.system.initial_state, dtype=float)
 
+    def stiffness(self):
+        return float(self.system.stiffness)
+
     def state_scale(self):
         return np.array(self.system.state_scale, dtype=float)
 

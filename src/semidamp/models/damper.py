@@ -128,6 +128,7 @@ class HydraulicDamper(KernelModel, AbstractDamperModel):
             header[dk.H_CV_P] = self.replenishment.pressure
             header[dk.H_CV_CRACK] = self.replenishment.crack_pressure
             header[dk.H_CV_K] = self.replenishment.flow_constant
+            header[dk.H_CV_SPAN] = self.replenishment.opening_span
             header[dk.H_V_UP] = self._specific_volume(self.replenishment.pressure)
         fr = self.friction or Friction()
         header[dk.H_FR_COUL], header[dk.H_FR_VISC], header[dk.H_FR_VS] = fr.coulomb, fr.viscous, fr.smoothing_velocity
@@ -223,6 +224,16 @@ class HydraulicDamper(KernelModel, AbstractDamperModel):
         mass_scale = np.array([header[dk.H_MASS0]]) if n_inv else np.empty(0)
         self._dp_scale = dp_scale
         self._pscale = pscale
+        fast = 0.0
+        if self.relief is not None:
+            fast = max(fast, 2.0 * math.pi * self.relief.natural_frequency / omega)
+        if self.actuator is not None:
+            fast = max(fast, self.actuator.omega / omega)
+        if self.replenishment is not None:
+            # a chamber held by an open check valve relaxes at E / V dQ/dp: usually very fast
+            r = self.replenishment
+            slope = r.flow_constant / (2.0 * math.sqrt(r.crack_pressure + r.opening_span))
+            fast = max(fast, fl.bulk_modulus / min(g.chamber_volume, g.chamber_volume_2) * slope / omega)
         assert all(k in (LAND, EVENT, 2) for k in kinds)
         return CompiledSystem(
             kernels=KERNELS if n_inv else NO_INVARIANTS, params=params, state_names=tuple(names),
@@ -231,6 +242,7 @@ class HydraulicDamper(KernelModel, AbstractDamperModel):
             extreme_signals=extremes, switch_kinds=tuple(kinds), switch_scale=switch_scale,
             switch_names=dk.SWITCH_NAMES, n_invariants=n_inv, invariant_scale=mass_scale,
             initial_mode=np.zeros(dk.N_MODES, dtype=np.int64), stops=kinks, run_in_switch=dk.SW_CROSS,
+            stiffness=fast,
         )
 
     def _with_charge_mass(self, p1: float, p2: float, mass0: float, low: float) -> list[float]:

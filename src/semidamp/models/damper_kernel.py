@@ -34,8 +34,8 @@ from semidamp.models.kernels import EVENT, FAIL, INNER, LAND, rhs_kernel, transi
  H_LEAK, H_CV_P, H_CV_CRACK, H_CV_K, H_FR_COUL, H_FR_VISC, H_FR_VS, H_ACT_KIND, H_ACT_W, H_ACT_Z, H_ACT_RATE,
  H_ACT_MIN, H_ACT_MAX, H_REL_KIND, H_REL_CRACK, H_REL_FULL, H_REL_K, H_REL_MAXA, H_POP_MASS, H_POP_C, H_POP_KS,
  H_POP_AS, H_POP_XMAX, H_POP_FPRE, H_OFF_EXC, H_OFF_ACT, H_OFF_NET, H_I_ACT, H_I_POP, H_N_STATES, H_SCALE,
- H_MASS0, H_V_UP, H_REF) = range(48)
-HEADER = 48
+ H_MASS0, H_V_UP, H_REF, H_CV_SPAN) = range(49)
+HEADER = 52
 
 SINGLE_STATE, TWO_CHAMBER = 0, 1
 NO_RELIEF, STATIC_RELIEF, DYNAMIC_RELIEF = 0, 1, 2
@@ -112,11 +112,16 @@ def flows(dp, scale, x, p):
 @nb.njit(**INNER)
 def _check_flow(pressure, p):
     """Inflow (m^3/s, at the compensator's density) through a check valve into a chamber at
-    ``pressure``: C_D A sqrt(2 (p_c - crack - p)/rho) once p is below p_c - crack."""
+    ``pressure``: C_D A(d) sqrt(2 (p_c - p)/rho), d = p_c - p, with the poppet's area opening
+    from 0 at the cracking pressure to ``area`` over the span H_CV_SPAN beyond it (a spring
+    poppet: the flow starts without the corner of a square root)."""
     if p[H_CV_P] < 0.0:
         return 0.0
-    head = p[H_CV_P] - p[H_CV_CRACK] - pressure
-    return p[H_CV_K] * math.sqrt(head) if head > 0.0 else 0.0
+    drop = p[H_CV_P] - pressure
+    lift = (drop - p[H_CV_CRACK]) / p[H_CV_SPAN]
+    if lift <= 0.0:
+        return 0.0
+    return p[H_CV_K] * min(lift, 1.0) * math.sqrt(drop)
 
 
 @nb.njit(**INNER)
@@ -325,7 +330,7 @@ def core_switches(psi, c, s, x, mode, p, g):
     if two:
         g[SW_FLOOR] = x[0] - p[H_PMIN]
         g[SW_FLOOR + 1] = x[1] - p[H_PMIN]
-        if p[H_CV_P] >= 0.0:
+        if p[H_CV_P] >= 0.0:  # where each check valve starts to open (LAND: its law has a corner)
             g[SW_CHECK] = p[H_CV_P] - p[H_CV_CRACK] - x[0]
             g[SW_CHECK + 1] = p[H_CV_P] - p[H_CV_CRACK] - x[1]
     if int(p[H_REL_KIND]) == DYNAMIC_RELIEF:

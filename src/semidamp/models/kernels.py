@@ -31,6 +31,8 @@ and are cached on disk.
 
 from __future__ import annotations
 
+import threading
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -70,6 +72,19 @@ KERNEL = dict(JIT, _nrt=False)
 LAND, EVENT, FAIL = 0, 1, 2
 
 
+_LOCK = threading.RLock()
+
+
+def compile_for(dispatcher, signature) -> None:
+    """Compile ``dispatcher`` for its one ``signature`` (or load it from the cache) and
+    forbid any other: a wrong argument type then fails loudly instead of compiling again."""
+    with warnings.catch_warnings():
+        # First-class function types are what let one integrator run every model.
+        warnings.simplefilter("ignore", nb.errors.NumbaExperimentalFeatureWarning)
+        dispatcher.compile(signature)
+    dispatcher.disable_compile()
+
+
 class Kernel:
     """A model function compiled for its one signature on first use (or loaded from the
     cache), not at import: importing a model costs nothing, and a process that never
@@ -86,10 +101,11 @@ class Kernel:
     @property
     def dispatcher(self):
         if self._dispatcher is None:
-            dispatcher = nb.njit(**KERNEL)(self.function)
-            dispatcher.compile(self.signature)
-            dispatcher.disable_compile()
-            self._dispatcher = dispatcher
+            with _LOCK:  # threads solving at once compile it once
+                if self._dispatcher is None:
+                    dispatcher = nb.njit(**KERNEL)(self.function)
+                    compile_for(dispatcher, self.signature)
+                    self._dispatcher = dispatcher
         return self._dispatcher
 
     def __call__(self, *args):
@@ -159,6 +175,9 @@ class CompiledSystem:
     ``rtol`` times them. ``stops`` are azimuths in (0, 2 pi) every step ends on (kinks of
     the inputs). ``run_in_switch`` is a LAND switch whose first crossing starts the
     Newton window (passing a sqrt-law crossing wipes out a transient), or -1.
+    ``stiffness`` tells the solvers how fast the fastest dynamics are (per rad of psi): above
+    :data:`semidamp.solvers.compiled.STIFF_THRESHOLD` the compiled solver integrates with
+    Radau instead of DOP853.
     """
 
     kernels: Kernels
@@ -180,6 +199,7 @@ class CompiledSystem:
     stops: np.ndarray = field(default_factory=lambda: np.empty(0))
     run_in_switch: int = -1
     has_jacobian: bool = False
+    stiffness: float = 0.0  # the largest |eigenvalue| per rad expected (fast poppets, actuators)
 
     def __post_init__(self) -> None:
         n = len(self.state_names)

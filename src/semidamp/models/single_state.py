@@ -17,6 +17,7 @@ import numpy as np
 from semidamp.errors import InputError
 from semidamp.excitation import AbstractExcitation
 from semidamp.models.base import AbstractDamperModel
+from semidamp.models.packing import relief_of
 from semidamp.params import DamperGeometry, Fluid
 from semidamp.valve import ActiveValve
 
@@ -109,7 +110,11 @@ class SingleStateDamper(AbstractDamperModel):
             dxdpsi = self.rhs(psi, np.asarray(x))
         dp_dt = np.asarray(dxdpsi)[0] * self.angular_frequency
         capacity = self.fluid.compressibility * v1 * v2 / (v1 + v2)  # K(y_P)
-        return {
+        relief = relief_of(self.valve.restrictor)
+        extra = {}
+        if relief is not None:
+            extra["relief_open"] = (np.abs(dp) > relief.crack_pressure).astype(float)
+        return extra | {
             "azimuth": psi,
             "displacement": y,
             "velocity": v,

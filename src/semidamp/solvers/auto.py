@@ -26,9 +26,10 @@ class AutoSolver(AbstractPeriodicSolver):
         from semidamp.solvers.compiled import CompiledShooting
 
         common = {"rtol": self.rtol, "tolerance": self.tolerance, "raise_on_failure": False,
-                  "max_iterations": self.max_iterations}
+                  "max_iterations": self.max_iterations, "max_events": self.max_events}
         try:
             model.compiled()
         except NotCompilable:
             return Shooting(integrator=self.integrator, **common)._solve(model, x0)
-        return CompiledShooting(**common)._solve(model, x0)
+        integrator = self.integrator if self.integrator in ("DOP853", "Radau") else "auto"
+        return CompiledShooting(integrator=integrator, **common)._solve(model, x0)

@@ -33,8 +33,8 @@ STIFF_THRESHOLD = 1e4
 #: Largest h |lambda| an explicit step may take, so that its dense output stays accurate.
 MAX_STEP_STIFFNESS = 1.0
 
-#: A period with more zero crossings or mode changes than this is treated as chattering.
-MAX_CROSSINGS = 256
+#: A segment that starts on a switch reads it as crossed for this long (rad).
+START_WINDOW = 1e-10
 
 #: A converged solution passes its own checks when its energy identity closes to this
 #: many times the integrator's tolerance (the cycle integrals are accurate to about rtol;
@@ -78,12 +78,14 @@ class AbstractPeriodicSolver(ABC):
     A solution is reported converged only when it also passes its own checks: finite
     numbers, and for a damper the energy identity closed to ENERGY_FACTOR x rtol and no
     element generating energy; otherwise the report says what failed and what to change.
+    ``max_events`` bounds the zero crossings and mode changes of one period.
     """
 
     rtol: float = 1e-10
     tolerance: float | None = None  # None: solver.rtol
     integrator: str = "auto"
     raise_on_failure: bool = True
+    max_events: int = 10_000  # more crossings or mode changes in one period: it chatters
 
     def __post_init__(self) -> None:
         if self.tolerance is None:
@@ -205,8 +207,8 @@ class AbstractPeriodicSolver(ABC):
         t0, z = 0.0, np.array(x0, dtype=float)
         mode = np.array(model.initial_mode() if mode0 is None else mode0, dtype=np.int64)
         directions = {i: self._direction_after(lambda t, y: fun(t, y, mode), t0, z, i) for i in watched}
-        landed: dict[int, float] = {}
-        previous: dict[int, float] = {}
+        landed: dict[int, tuple[float, float]] = {}  # switch -> (side, direction), see _switch_event
+        previous: dict[int, tuple[float, float]] = {}
         breakpoints: list[np.ndarray] = []
         pieces: list = []
         modes: list = []
@@ -250,9 +252,9 @@ class AbstractPeriodicSolver(ABC):
             t0 = float(result.t_events[k][0])
             z = np.array(result.y_events[k][0], dtype=float)
             crossings += 1
-            if crossings > MAX_CROSSINGS:
+            if crossings > self.max_events:
                 raise ConvergenceError(
-                    f"more than {MAX_CROSSINGS} crossings or mode changes in one period: the solution "
+                    f"more than {self.max_events} crossings or mode changes in one period: the solution "
                     "chatters. Check the valve law or loosen solver.rtol."
                 )
             if k < len(watched):
@@ -278,9 +280,15 @@ class AbstractPeriodicSolver(ABC):
                 # a LAND switch: the next segment starts on it, and only a crossing back (to the
                 # side it came from) counts, not the same crossing found again at the start
                 start = float(result.t[0])
+                if previous.get(switch, (0.0, 0.0))[1] and t0 - start <= 2.0 * START_WINDOW:
+                    # found again at once: the solution only grazed the switch and stays on
+                    # the side it came from; the next crossing is the real one, either way
+                    landed[switch] = (-previous[switch][0], 0.0)
+                    continue
                 just_before = t0 - 1e-6 * max(t0 - start, 1e-9)
                 before = model.switches(just_before, result.sol(just_before)[:n], current)[switch]
-                landed[switch] = float(np.sign(before)) or -previous.get(switch, 0.0)
+                came_from = float(np.sign(before)) or previous.get(switch, (0.0, 0.0))[0]
+                landed[switch] = (-came_from, came_from)
         return PeriodResult(np.concatenate(breakpoints), pieces, z_end=result.y[:, -1], nfev=nfev, njev=njev,
                             crossings=crossings, modes=modes if kinds else None, mode_end=mode)
 
@@ -302,18 +310,22 @@ class AbstractPeriodicSolver(ABC):
         return event
 
     @staticmethod
-    def _switch_event(model, k: int, kind: int, mode: np.ndarray, n: int, came_from: float | None, start: float):
+    def _switch_event(model, k: int, kind: int, mode: np.ndarray, n: int, landed: tuple[float, float] | None,
+                      start: float):
+        """Switch ``k`` as a solve_ivp event. ``landed`` = (side, direction) when the segment
+        starts on this switch: there it reads as on ``side`` (so the crossing just found is
+        not found again) and only a crossing in ``direction`` counts (0: either)."""
+        side, direction = landed or (0.0, 0.0)
+
         def event(t, z):
-            if came_from and t - start <= 1e-10:
-                # the segment starts on this switch: there it is on its new side, so the
-                # crossing just found is not found again
-                return -came_from
+            if side and t - start <= START_WINDOW:
+                return side
             return float(model.switches(t, z[:n], mode)[k])
 
         event.terminal = True
         # EVENT and FAIL switches fire going down; a LAND switch either way, or, on the
         # segment that starts on it, only back toward the side it came from
-        event.direction = -1.0 if kind in (EVENT, FAIL) else (came_from or 0.0)
+        event.direction = -1.0 if kind in (EVENT, FAIL) else direction
         return event
 
     @staticmethod

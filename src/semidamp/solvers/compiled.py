@@ -22,6 +22,11 @@ from semidamp.solvers.base import AbstractPeriodicSolver
 
 TWO_PI = 2.0 * math.pi
 
+#: Above this stiffness (the model's fastest eigenvalue, per rad of psi) "auto" integrates
+#: with Radau: an explicit step is then limited by stability, not accuracy (a 360 Hz
+#: relief poppet at 3 Hz has 120 per rad; measured in benchmarks/bench_models.py).
+STIFF_THRESHOLD = 50.0
+
 STATUS_MESSAGES = {
     it.STEP_TOO_SMALL: "the step size fell below 1e-14 rad: the solution has a feature the integrator cannot "
                        "resolve. Check the inputs, or loosen solver.rtol.",
@@ -86,19 +91,25 @@ class CompiledShooting(AbstractPeriodicSolver):
     """Newton shooting with compiled DOP853 periods (see :mod:`semidamp.solvers.periodic`).
 
     Same tolerances as :class:`~semidamp.solvers.shooting.Shooting`; ``orders`` is the
-    highest harmonic integrated, ``max_steps`` and ``max_events`` bound one period.
+    highest harmonic integrated, ``max_steps`` bounds the steps of one period.
     """
 
     max_iterations: int = 30
     max_steps: int = 200_000
-    max_events: int = 10_000
     orders: int = 8
     name: str = "compiled"
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        if self.integrator not in ("auto", "DOP853"):
-            raise InputError("the compiled solver integrates with DOP853; solver.integrator must be auto or DOP853.")
+        if self.integrator not in ("auto", "DOP853", "Radau"):
+            raise InputError("the compiled solver integrates with DOP853 or Radau; solver.integrator must be auto, "
+                             "DOP853 or Radau.")
+
+    def stiff(self, system) -> bool:
+        """Radau for this system? (``integrator="auto"``: when its stiffness is above STIFF_THRESHOLD)."""
+        if self.integrator == "auto":
+            return system.stiffness > STIFF_THRESHOLD
+        return self.integrator == "Radau"
 
     def run(self, system, x0=None, mode0=None, orders: int | None = None) -> CompiledOutcome:
         """Solve a :class:`~semidamp.models.kernels.CompiledSystem`; returns the raw numbers."""
@@ -122,7 +133,7 @@ class CompiledShooting(AbstractPeriodicSolver):
                           pi, pf, np.asarray(system.state_scale, float), harm, integ, ext,
                           np.asarray(system.signal_scale, float), np.array(system.switch_kinds, dtype=np.int64),
                           np.asarray(system.switch_scale, float), np.asarray(system.invariant_scale, float),
-                          x_out, mode_out, monodromy, quad, extremes, out, counters)
+                          x_out, mode_out, monodromy, quad, extremes, out, counters, stiff=self.stiff(system))
         return CompiledOutcome(x_out, mode_out, monodromy, quad, extremes, out, counters)
 
     def report(self, outcome: CompiledOutcome, model) -> SolverReport:
@@ -143,11 +154,13 @@ class CompiledShooting(AbstractPeriodicSolver):
                        f"{outcome.residual:.2e} > solver.tolerance = {self.tolerance:.1e}. Raise "
                        f"solver.max_iterations (now {self.max_iterations}) or loosen solver.tolerance.")
         monodromy = outcome.monodromy if np.all(np.isfinite(outcome.monodromy)) else None
+        integrator = "Radau (compiled)" if self.stiff(model.compiled()) else "DOP853 (compiled)"
         return SolverReport(self.name, converged, outcome.iterations, outcome.residual, self.tolerance,
                             outcome.nfev, outcome.iterations, message, int(outcome.out[pr.OUT_NJEV]),
-                            "DOP853 (compiled)", self.rtol, status=kind,
+                            integrator, self.rtol, status=kind,
                             monodromy=None if monodromy is None else tuple(map(tuple, monodromy)),
-                            floquet_multipliers=floquet_multipliers(monodromy))
+                            floquet_multipliers=floquet_multipliers(monodromy),
+                            events=int(outcome.out[pr.OUT_EVENTS]))
 
     def _solve(self, model, x0=None) -> PeriodicSolution:
         system = model.compiled()
@@ -171,7 +184,8 @@ class CompiledShooting(AbstractPeriodicSolver):
         pr.sample(*system.kernels.functions()[:5], system.params, np.asarray(x0, float), np.asarray(mode0, np.int64),
                   np.asarray(system.stops, float), grid, pi, pf, np.asarray(system.state_scale, float), harm, integ,
                   ext, np.asarray(system.signal_scale, float), np.array(system.switch_kinds, dtype=np.int64),
-                  np.asarray(system.switch_scale, float), grid_x, grid_mode, grid_sig, info, np.zeros(4, np.int64))
+                  np.asarray(system.switch_scale, float), grid_x, grid_mode, grid_sig, info, np.zeros(4, np.int64),
+                  stiff=self.stiff(system))
         states = np.empty((n, grid.size))
         signals = np.empty((len(system.signal_names), grid.size))
         states[:, order] = grid_x.T

@@ -30,12 +30,23 @@ import os
 import pathlib
 import subprocess
 import sys
+import threading
 
 import numba as nb
 import numpy as np
 from numba import types
 
-from semidamp.models.kernels import ALLOCATING, EVENT, FAIL, INNER, JACOBIAN_TYPE, LAND, RHS_TYPE, TRANSITION_TYPE
+from semidamp.models.kernels import (
+    ALLOCATING,
+    EVENT,
+    FAIL,
+    INNER,
+    JACOBIAN_TYPE,
+    LAND,
+    RHS_TYPE,
+    TRANSITION_TYPE,
+    compile_for,
+)
 
 TWO_PI = 2.0 * math.pi
 
@@ -588,8 +599,15 @@ def _land(rhs, signals, switches, psi, c0, s0, x, f, h_full, mode, p, K, xs, x_n
     return event, h_land, nfev
 
 
-# Extremes: for each extreme signal and sense (0 minimum, 1 maximum) the two steps next to
-# the best sample are kept, a row each of ``store``: [psi, h, x (n), K (13 n)] and its modes.
+# Extremes: for each extreme signal and sense (0 minimum, 1 maximum) the SLOTS steps with
+# the highest estimate of their extreme (the largest of the signal at the step's two ends
+# and, for a harmonic signal, at its stages) are kept, a row each of ``store``:
+# [psi, h, x (n), K (13 n)] and its modes; at the end those near the best are refined on
+# their dense output. A ripple of several nearly equal maxima (a chattering poppet) is
+# then found wherever its highest peak is, not only next to the highest sample.
+SLOTS = 6
+
+
 @nb.njit(**INNER)
 def _keep_step(store, store_mode, row, psi, h, x, K, mode):
     n = x.size
@@ -605,53 +623,58 @@ def _keep_step(store, store_mode, row, psi, h, x, K, mode):
 
 
 @nb.njit(**INNER)
-def _track_extremes(signals, psi, c0, s0, x, x_start, psi_start, h, K, mode, p, sig, ext, extremes, store,
-                    store_mode, count, pending):
-    """Keep the step just taken where it follows a new best sample, then test the new point."""
-    for e in range(ext.size):
-        for sense in range(2):
-            if pending[e, sense] == 1:
-                _keep_step(store, store_mode, (e * 2 + sense) * 2 + 1, psi_start, h, x_start, K, mode)
-                count[e, sense] = 2
-                pending[e, sense] = 0
+def _track_extremes(signals, psi, c0, s0, x, x_start, psi_start, h, K, mode, p, sig, ext, ext_harm, QI, width,
+                    n_stages, extremes, store, store_mode, slot_value, previous):
+    """Record the new samples, and keep the step just taken where its estimate of an
+    extreme beats the weakest kept one."""
     signals(psi, c0, s0, x, mode, p, sig)
     for e in range(ext.size):
         v = sig[ext[e]]
+        if v < extremes[e, 1]:
+            extremes[e, 0], extremes[e, 1] = psi, v
+        if v > extremes[e, 3]:
+            extremes[e, 2], extremes[e, 3] = psi, v
         for sense in range(2):
-            better = v < extremes[e, 1] if sense == 0 else v > extremes[e, 3]
-            if better:
-                extremes[e, 2 * sense], extremes[e, 2 * sense + 1] = psi, v
-                _keep_step(store, store_mode, (e * 2 + sense) * 2, psi_start, h, x_start, K, mode)
-                count[e, sense] = 1
-                pending[e, sense] = 1
+            sign = 1.0 if sense == 1 else -1.0
+            estimate = max(sign * v, sign * previous[e])
+            j = ext_harm[e]
+            if j >= 0:  # the value at every stage is the order-0 integrand of the quadrature
+                for st in range(1, n_stages):
+                    estimate = max(estimate, sign * QI[st, j * width])
+            base = (e * 2 + sense) * SLOTS
+            weakest = base
+            for r in range(base + 1, base + SLOTS):
+                if slot_value[r] < slot_value[weakest]:
+                    weakest = r
+            if estimate > slot_value[weakest]:
+                slot_value[weakest] = estimate
+                _keep_step(store, store_mode, weakest, psi_start, h, x_start, K, mode)
+        previous[e] = v
 
 
-@nb.njit(**ALLOCATING)
-def _refine_extremes(rhs, signals, ext, extremes, store, store_mode, count, pending, first, first_mode, p, K, xs,
-                     x_end, F, sig, n, counters):
-    """Refine every extreme on the dense output of the steps kept next to it (after one
-    period, the neighbour of a best sample at the end is the first step). Returns evaluations."""
+@nb.njit(**INNER)
+def _refine_extremes(rhs, signals, ext, extremes, store, store_mode, slot_value, p, K, xs, x0, x_end, F, sig,
+                     counters):
+    """Refine on the dense output every kept step whose estimate is within 1 % of the best
+    one. Returns evaluations."""
     nfev = 0
-    x0 = np.zeros(n)
+    n = x0.size
     for e in range(ext.size):
         for sense in range(2):
-            if pending[e, sense] == 1:
-                row = (e * 2 + sense) * 2 + 1
-                for j in range(store.shape[1]):
-                    store[row, j] = first[0, j]
-                store[row, 0] = first[0, 0] + TWO_PI
-                for i in range(first_mode.shape[1]):
-                    store_mode[row, i] = first_mode[0, i]
-                count[e, sense] = 2
-            for r in range(count[e, sense]):
-                row = (e * 2 + sense) * 2 + r
+            base = (e * 2 + sense) * SLOTS
+            best = -math.inf
+            for r in range(base, base + SLOTS):
+                best = max(best, slot_value[r])
+            for r in range(base, base + SLOTS):
+                if slot_value[r] == -math.inf or slot_value[r] < best - 0.01 * abs(best):
+                    continue
                 for i in range(n):
-                    x0[i] = store[row, 2 + i]
+                    x0[i] = store[r, 2 + i]
                 for st in range(N_STAGES + 1):
                     for i in range(n):
-                        K[st, i] = store[row, 2 + n + st * n + i]
-                nfev += refine_extreme(rhs, signals, e, sense, ext[e], store[row, 0], store[row, 1], x0, K,
-                                       store_mode[row], p, extremes, xs, x_end, F, sig, counters)
+                        K[st, i] = store[r, 2 + n + st * n + i]
+                nfev += refine_extreme(rhs, signals, e, sense, ext[e], store[r, 0], store[r, 1], x0, K,
+                                       store_mode[r], p, extremes, xs, x_end, F, sig, counters)
     return nfev
 
 
@@ -686,8 +709,8 @@ def _event(rhs, switches, transition, event, sw_kind, psi, c0, s0, x, mode, p, f
 @nb.njit(**INNER)
 def _record_grid(signals, psi, c, s, x, mode, p, sig, grid, g, grid_x, grid_mode, grid_sig):
     """Record state, modes and signals at the grid azimuths reached; returns the next index."""
-    while g < grid.size and grid[g] <= psi:
-        if grid[g] == psi:
+    while g < grid.size and grid[g] <= psi + 1e-13 * (1.0 + abs(psi)):
+        if abs(grid[g] - psi) <= 1e-13 * (1.0 + abs(psi)):
             signals(psi, c, s, x, mode, p, sig)
             for i in range(x.size):
                 grid_x[g, i] = x[i]
@@ -743,12 +766,16 @@ def integrate(rhs, jac, signals, switches, transition, p, x, mode, psi0, stops, 
     fb = np.zeros(n)
     xg = np.zeros(n)
     n_ext = ext.size
-    store = np.zeros((max(n_ext, 1) * 4, 2 + n + (N_STAGES + 1) * n))
-    store_mode = np.zeros((max(n_ext, 1) * 4, mode.size), dtype=np.int64)
-    count = np.zeros((max(n_ext, 1), 2), dtype=np.int64)
-    pending = np.zeros((max(n_ext, 1), 2), dtype=np.int64)
-    first_mode_row = np.zeros((1, mode.size), dtype=np.int64)
-    first_row = np.zeros((1, 2 + n + (N_STAGES + 1) * n))
+    store = np.zeros((max(n_ext, 1) * 2 * SLOTS, 2 + n + (N_STAGES + 1) * n))
+    store_mode = np.zeros((max(n_ext, 1) * 2 * SLOTS, mode.size), dtype=np.int64)
+    slot_value = np.full(max(n_ext, 1) * 2 * SLOTS, -math.inf)
+    previous = np.zeros(max(n_ext, 1))
+    ext_harm = np.full(max(n_ext, 1), -1, dtype=np.int64)
+    for e in range(n_ext):
+        for j in range(harm.size):
+            if harm[j] == ext[e]:
+                ext_harm[e] = j
+    x0_work = np.zeros(n)
     for i in range(n_quad):
         quad[i] = 0.0
     status = OK
@@ -768,17 +795,21 @@ def integrate(rhs, jac, signals, switches, transition, p, x, mode, psi0, stops, 
     for e in range(n_ext):
         v = sig[ext[e]]
         extremes[e, 0], extremes[e, 1], extremes[e, 2], extremes[e, 3] = psi, v, psi, v
+        previous[e] = v
     g = _record_grid(signals, psi, c0, s0, x, mode, p, sig, grid, 0, grid_x, grid_mode, grid_sig)
     psi_end = stops[stops.size - 1]
     h = cf[CF_H0]
     err_old = 1e-4
     next_stop = 0
     steps = 0
-    have_first = False
     while psi < psi_end:
-        while stops[next_stop] <= psi:
+        # a stop within rounding of where we are is where we are (a grid point on a kink)
+        while stops[next_stop] <= psi + 1e-13 * (1.0 + abs(psi)) and next_stop < stops.size - 1:
             next_stop += 1
         stop = stops[next_stop]
+        if stop - psi <= 1e-13 * (1.0 + abs(psi)):
+            psi = stop
+            continue
         lands = psi + h >= stop - 1e-12 * (1.0 + abs(stop))
         h_try = stop - psi if lands else h
         if n_quad > 0:
@@ -802,6 +833,7 @@ def integrate(rhs, jac, signals, switches, transition, p, x, mode, psi0, stops, 
             h_next = h_try * min(MAX_FACTOR, max(MIN_FACTOR, factor))
         err_old = max(err, 1e-4)
         event = -1
+        h_full = h_try
         if n_sw > 0:
             cs, sn = rotate(c0, s0, h_try)
             switches(psi + h_try, cs, sn, x_new, mode, p, g_new)
@@ -829,12 +861,10 @@ def integrate(rhs, jac, signals, switches, transition, p, x, mode, psi0, stops, 
             x[i] = x_new[i]
             f[i] = K[N_STAGES, i]
         c0, s0 = (math.cos(psi), math.sin(psi)) if lands else rotate(c0, s0, h_try)
-        if not have_first:
-            _keep_step(first_row, first_mode_row, 0, psi_start, h_try, x_start, K, mode)
-            have_first = True
         if n_ext > 0:
-            _track_extremes(signals, psi, c0, s0, x, x_start, psi_start, h_try, K, mode, p, sig, ext, extremes, store,
-                            store_mode, count, pending)
+            _track_extremes(signals, psi, c0, s0, x, x_start, psi_start, h_try, K, mode, p, sig, ext, ext_harm, QI,
+                            2 * (n_orders + 1), N_STAGES + 1 if n_quad > 0 else 0, extremes, store, store_mode,
+                            slot_value, previous)
         stop_now = False
         if event >= 0:
             status, applied, evals = _event(rhs, switches, transition, event, sw_kind, psi, c0, s0, x, mode, p, f,
@@ -847,6 +877,11 @@ def integrate(rhs, jac, signals, switches, transition, p, x, mode, psi0, stops, 
                 fail_psi = psi
                 break
             stop_now = event == stop_switch
+            if sw_kind[event] == EVENT:
+                # the mode changed, and with it the dynamics: restart the step control from
+                # the step the old dynamics accepted, with no memory of its errors
+                h_next = h_full
+                err_old = 1e-4
             if events > ci[CI_MAX_EVENTS]:
                 status = TOO_MANY_EVENTS
                 break
@@ -857,8 +892,8 @@ def integrate(rhs, jac, signals, switches, transition, p, x, mode, psi0, stops, 
         if stop_now:
             break
     if status == OK and n_ext > 0 and stop_switch < 0:
-        nfev += _refine_extremes(rhs, signals, ext, extremes, store, store_mode, count, pending, first_row,
-                                 first_mode_row, p, K, xs, x_new, F, sig, n, counters)
+        nfev += _refine_extremes(rhs, signals, ext, extremes, store, store_mode, slot_value, p, K, xs, x0_work,
+                                 x_new, F, sig, counters)
     for e in range(n_ext):
         extremes[e, 0] = extremes[e, 0] % TWO_PI
         extremes[e, 2] = extremes[e, 2] % TWO_PI
@@ -896,7 +931,7 @@ def refine_extreme(rhs, signals, e, sense, index, psi, h, x0, K, mode, p, extrem
     v1 = sign * _signal_at(signals, F, x0, psi, c0, s0, h, t1, mode, p, xs, sig, index)
     v2 = sign * _signal_at(signals, F, x0, psi, c0, s0, h, t2, mode, p, xs, sig, index)
     best_t, best_v = (t1, v1) if v1 > v2 else (t2, v2)
-    for _ in range(40):
+    for _ in range(30):
         if v1 > v2:
             b, t2, v2 = t2, t1, v1
             t1 = b - ratio * (b - a)
@@ -961,9 +996,17 @@ def start_background_compile() -> None:
     if _BACKGROUND or integrate.signatures or os.environ.get("SEMIDAMP_COMPILING") or os.environ.get(
             "SEMIDAMP_NO_BACKGROUND_COMPILE"):
         return
-    if _cached(integrate, INTEGRATE_SIGNATURE):
-        compiled_integrate()  # load it now: a second look into the cache costs nothing more
-        return
+    with COMPILE_LOCK:
+        if _BACKGROUND or integrate.signatures:
+            return
+        if _cached(integrate, INTEGRATE_SIGNATURE):
+            compiled_integrate()  # load it now: a second look into the cache costs nothing more
+            return
+        _spawn()
+
+
+def _spawn() -> None:
+    """Start the child that compiles :func:`integrate` into the cache."""
     env = dict(os.environ, SEMIDAMP_COMPILING="1")
     code = "from semidamp.solvers.integrator import compiled_integrate; compiled_integrate()"
     try:
@@ -973,11 +1016,16 @@ def start_background_compile() -> None:
         pass
 
 
+#: One compilation at a time: solves in several threads may ask for an entry point at once.
+COMPILE_LOCK = threading.RLock()
+
+
 def compiled_integrate():
     """:func:`integrate` compiled (or loaded from the cache) for its one signature."""
     if not integrate.signatures:
-        while _BACKGROUND:
-            _BACKGROUND.pop().wait()  # then the cache has it, unless the child failed
-        integrate.compile(INTEGRATE_SIGNATURE)
-        integrate.disable_compile()
+        with COMPILE_LOCK:
+            if not integrate.signatures:
+                while _BACKGROUND:
+                    _BACKGROUND.pop().wait()  # then the cache has it, unless the child failed
+                compile_for(integrate, INTEGRATE_SIGNATURE)
     return integrate

@@ -91,5 +91,5 @@ class TimeMarching(AbstractPeriodicSolver):
         report = SolverReport(self.name, converged, period, change, self.tolerance, nfev, period,
                               message, njev, method, status="ok" if converged else "not-converged",
                               monodromy=None if monodromy is None else tuple(map(tuple, monodromy)),
-                              floquet_multipliers=floquet_multipliers(monodromy))
+                              floquet_multipliers=floquet_multipliers(monodromy), events=result.crossings)
         return PeriodicSolution(model, self.trajectory(result, model.n_states), report)

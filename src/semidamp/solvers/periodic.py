@@ -14,7 +14,7 @@ import numba as nb
 import numpy as np
 from numba import types
 
-from semidamp.models.kernels import ALLOCATING, INNER, JACOBIAN_TYPE, JIT, RHS_TYPE, TRANSITION_TYPE
+from semidamp.models.kernels import ALLOCATING, INNER, JACOBIAN_TYPE, JIT, RHS_TYPE, TRANSITION_TYPE, compile_for
 from semidamp.solvers.integrator import (
     CF_H0,
     CF_RTOL,
@@ -24,6 +24,7 @@ from semidamp.solvers.integrator import (
     CI_ORDERS,
     CI_STOP_SWITCH,
     CI_VARIATIONAL,
+    COMPILE_LOCK,
     INFO_EVENTS,
     INFO_FAIL_PSI,
     INFO_H,
@@ -284,7 +285,7 @@ def solve_one(integrate, rhs, jac, signals, switches, transition, invariants, p,
                   sig_tol, sw_kind, sw_tol, quad, extremes, phi, grid, grid_x, grid_m, grid_s, info, counters)
         nfev += int(info[INFO_NFEV])
         njev += int(info[INFO_NJEV])
-        events += int(info[INFO_EVENTS])
+        events = int(info[INFO_EVENTS])  # of the last period: its mode changes and landings
         status = int(info[INFO_STATUS])
         if status != OK:
             out[OUT_SWITCH] = info[INFO_SWITCH]
@@ -411,12 +412,18 @@ class _Lazy:
         self.signature = signature
         self.ready = False
 
-    def __call__(self, *args):
+    def __call__(self, *args, stiff: bool = False):
+        """Run the entry point with the explicit integrator, or with Radau when ``stiff``."""
         if not self.ready:
             start_background_compile()
-            self.dispatcher.compile(self.signature)
-            self.dispatcher.disable_compile()
-            self.ready = True
+            with COMPILE_LOCK:
+                if not self.ready:
+                    compile_for(self.dispatcher, self.signature)
+                    self.ready = True
+        if stiff:
+            from semidamp.solvers.radau import compiled_integrate_radau
+
+            return self.dispatcher(compiled_integrate_radau(), *args)
         return self.dispatcher(compiled_integrate(), *args)
 
 

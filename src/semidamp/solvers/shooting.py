@@ -133,5 +133,5 @@ class Shooting(AbstractPeriodicSolver):
         report = SolverReport(self.name, converged, iteration, residual, self.tolerance, nfev,
                               iteration, message, njev, method, status="ok" if converged else "not-converged",
                               monodromy=tuple(map(tuple, monodromy)),
-                              floquet_multipliers=floquet_multipliers(monodromy))
+                              floquet_multipliers=floquet_multipliers(monodromy), events=result.crossings)
         return PeriodicSolution(model, self.trajectory(result, n), report)
