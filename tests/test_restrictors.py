@@ -9,6 +9,7 @@ from semidamp.restrictors import (
     Pseudosection,
     RationalPolynomialLaw,
     ReliefValve,
+    ReynoldsOrifice,
     SlotValve,
     parallel,
     series,
@@ -51,6 +52,8 @@ def test_circular_orifice_area_and_laminar_coefficient():
         RationalPolynomialLaw((1e9, 4e12, 1e14), (1.0, 2.0, 2.5)),
         series(SlotValve(), CircularOrifice(), LaminarTurbulent(1e8, 1e12)),
         parallel(SlotValve(), CircularOrifice()),
+        ReynoldsOrifice(0.0035),
+        ReynoldsOrifice(0.0019, width=0.005),
     ],
     ids=lambda r: type(r).__name__,
 )
@@ -65,7 +68,8 @@ def test_flow_and_pressure_drop_are_inverse(restrictor):
     "restrictor",
     [SlotValve(laminar=True), CircularOrifice(), PolynomialLaw(1e10, 1.5),
      RationalPolynomialLaw((1e9, 4e12), (1.0, 2.0)), series(SlotValve(), CircularOrifice()),
-     parallel(SlotValve(), ReliefValve(2e-5, 4e6, 8e6))],
+     parallel(SlotValve(), ReliefValve(2e-5, 4e6, 8e6)), ReynoldsOrifice(0.0035),
+     ReynoldsOrifice(0.0019, width=0.005)],
     ids=lambda r: type(r).__name__,
 )
 def test_flow_derivative_matches_central_differences(restrictor):
@@ -152,3 +156,27 @@ def test_with_parameter_broadcasts_and_rejects_unknown_names():
 def test_non_physical_values_are_rejected(kwargs):
     with pytest.raises(InputError, match=next(iter(kwargs))):
         SlotValve(**kwargs)
+
+
+def test_the_reynolds_orifice_is_laminar_near_zero_and_turbulent_far_above():
+    o = ReynoldsOrifice(0.0035)
+    turbulent = CircularOrifice(diameter=0.0035)
+    # far above the critical flow number: the orifice of Eqs. 10-11, to tanh's tail
+    assert o.flow(2e7) == pytest.approx(turbulent.flow(2e7), rel=1e-12)
+    # near zero: Q = k g dp, a laminar law with a finite slope, no sqrt corner
+    slope = o.flow_derivative(0.0)
+    assert np.isfinite(slope) and slope > 0
+    assert o.flow(1e-3) == pytest.approx(slope * 1e-3, rel=1e-6)
+    # lambda = lambda_crit / 2 gives tanh(1): where the discharge coefficient is 76 % of C_D
+    nu = o.viscosity / o.density
+    dp = (0.5 * o.critical_reynolds * nu / o.hydraulic_diameter) ** 2 * o.density / 2
+    assert o.flow(dp) / turbulent.flow(dp) == pytest.approx(np.tanh(1.0), rel=1e-12)
+
+
+def test_a_reynolds_orifice_modulates_its_diameter_and_a_reynolds_slot_its_opening():
+    import semidamp as sd
+
+    orifice = sd.load_case({"valve": {"kind": "orifice", "diameter": 0.0035, "transition": "reynolds"}})
+    slot = sd.load_case({"valve": {"transition": "reynolds"}})
+    assert orifice.valve.parameter == "diameter" and slot.valve.parameter == "opening"
+    assert sd.solve(orifice).peak_force > 0

@@ -95,7 +95,8 @@ def format_summary(result) -> str:
     ]
     for h in s.harmonics.to_list():
         lines.append(f"                   {h['order']:5d}   {h['amplitude']:13.6g}   {h['phase_deg']:11.3f}")
-    lines.append(f"solver             {r.method} ({r.integrator or '-'}): {r.message}; {r.nfev} evaluations")
+    integrator = (r.integrator or "-").replace(" (compiled)", "")
+    lines.append(f"solver             {r.method} ({integrator}): {r.message}; {r.nfev} evaluations")
     return "\n".join(lines)
 
 

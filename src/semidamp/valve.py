@@ -16,6 +16,7 @@ from semidamp.restrictors import (
     AbstractRestrictor,
     CircularOrifice,
     Pseudosection,
+    ReynoldsOrifice,
     SlotValve,
     _Combination,
 )
@@ -28,6 +29,8 @@ def default_active_parameter(restrictor: AbstractRestrictor) -> str:
     if isinstance(restrictor, _Combination):
         return default_active_parameter(restrictor.first)
     name = DEFAULT_ACTIVE_PARAMETER.get(type(restrictor))
+    if isinstance(restrictor, ReynoldsOrifice):  # a slot's opening or an orifice's diameter
+        name = "opening" if restrictor.width else "diameter"
     if name is None:
         if not restrictor.parameters:
             raise InputError(f"{type(restrictor).__name__} has no parameter an activity could modulate.")

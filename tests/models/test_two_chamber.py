@@ -10,6 +10,7 @@ import pytest
 import semidamp as sd
 from semidamp.models import components as cp
 from semidamp.models import damper_kernel as dk
+from semidamp.solvers import TimeMarching
 from semidamp.solvers.compiled import CompiledShooting
 
 TWO = {"damper": {"model": "two-chamber", "charge_pressure": 3e6}}
@@ -108,9 +109,23 @@ def test_check_valves_keep_a_low_charged_damper_from_the_floor():
     result = sd.solve(case)
     s = result.summary
     # the valves fill the low chamber until its lowest pressure is where they just crack
-    assert s.chamber_pressure_min == pytest.approx(0.5e6 - 2e4, rel=1e-3)
+    assert s.chamber_pressure_min == pytest.approx(0.5e6 - 2e4, rel=1e-8)
     assert s.energy["relative_residual"] < 1e-8
     assert "Radau" in result.solution.report.integrator  # a chamber held by a check valve is stiff
+    # the orbit a damper charged at p0 reaches: marched (SciPy) from both chambers at p0
+    model = sd.load_case(case).model()
+    marched = TimeMarching(rtol=1e-9, tolerance=1e-9, max_periods=400).solve(model, np.array([0.6e6, 0.6e6]))
+    assert marched.summary(8).chamber_pressure_min == pytest.approx(s.chamber_pressure_min, rel=1e-6)
+    assert marched.summary(8).peak_force == pytest.approx(s.peak_force, rel=1e-6)
+
+
+def test_a_charge_above_what_the_valves_need_keeps_its_mass():
+    case = {"damper": {"model": "two-chamber", "charge_pressure": 3e6},
+            "replenishment": {"pressure": 0.5e6, "crack_pressure": 2e4, "area": 1e-4}}
+    with_valves = sd.solve(case).summary
+    without = sd.solve({"damper": case["damper"]}).summary
+    assert with_valves.chamber_pressure_min > 0.5e6  # they never open
+    assert with_valves.peak_force == pytest.approx(without.peak_force, rel=1e-9)
 
 
 @pytest.mark.parametrize("changes", [{"damper": {"leakage": 2e-12}}, {"valve": {"transition": "reynolds"}},

@@ -379,6 +379,19 @@ def bulk_modulus(P, e_l, alpha, n, p_atm):
 
 
 @nb.njit(**INNER)
+def bulk_modulus_slope(P, e_l, alpha, n, p_atm):
+    """dE/dP of :func:`bulk_modulus` (0 without air)."""
+    if alpha == 0.0:
+        return 0.0
+    r = alpha * (p_atm / P) ** (1.0 / n) * math.exp((P - p_atm) / e_l)
+    dr = r * (1.0 / e_l - 1.0 / (n * P))
+    num = e_l * (1.0 + r)
+    den = 1.0 + r * e_l / (n * P)
+    d_den = e_l / n * (dr / P - r / (P * P))
+    return (e_l * dr * den - num * d_den) / (den * den)
+
+
+@nb.njit(**INNER)
 def flow_potential(P, P_ref, e_l, alpha, n, p_atm):
     """H(P) = int_{P_ref}^{P} v dP' (Pa, per unit volume at p_atm): the potential whose
     difference across a restrictor, times the mass flow over the density at p_atm, is the

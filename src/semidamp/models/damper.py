@@ -12,6 +12,7 @@ NumPy implementation of Eq. 16 that the tests compare with.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
@@ -26,8 +27,8 @@ from semidamp.parts import Actuator, DynamicRelief, Friction, Replenishment
 from semidamp.valve import ActiveValve
 
 CHAMBER_MODELS = ("single-state", "two-chamber")
-KERNELS = Kernels(dk.rhs, dk.signals, None, dk.switches, dk.transition, dk.invariants)
-NO_INVARIANTS = Kernels(dk.rhs, dk.signals, None, dk.switches, dk.transition, None)
+KERNELS = Kernels(dk.rhs, dk.signals, dk.jacobian, dk.switches, dk.transition, dk.invariants)
+NO_INVARIANTS = Kernels(dk.rhs, dk.signals, dk.jacobian, dk.switches, dk.transition, None)
 
 
 def quasi_static_drop(valve: ActiveValve, geometry: DamperGeometry, excitation, psi) -> np.ndarray:
@@ -173,7 +174,9 @@ class HydraulicDamper(KernelModel, AbstractDamperModel):
         header[dk.H_SCALE] = pscale
         header[dk.H_REF] = valve.reference
         if two:
-            header[dk.H_MASS0] = header[dk.H_RHO] * (g.chamber_volume + g.chamber_volume_2) / self._specific_volume(p0)
+            orbit_charge = p0 if self.replenishment is None else self._replenished_charge()
+            header[dk.H_MASS0] = (header[dk.H_RHO] * (g.chamber_volume + g.chamber_volume_2)
+                                  / self._specific_volume(orbit_charge))
         exc = packing.excitation(self.excitation)
         act = packing.activity(valve)
         net = packing.network(valve.restrictor, valve.parameter)
@@ -220,7 +223,7 @@ class HydraulicDamper(KernelModel, AbstractDamperModel):
         switch_scale[: dk.SW_CHECK + 2] = pscale
         integrals = (dk.S_W_WORK, *dk.ENERGY_SIGNALS, dk.S_RELIEF_OPEN, dk.S_SATURATED)
         extremes = (dk.S_FORCE, dk.S_P1, dk.S_P2) if two else (dk.S_FORCE,)
-        n_inv = 1 if two and self.replenishment is None else 0
+        n_inv = 1 if two else 0
         mass_scale = np.array([header[dk.H_MASS0]]) if n_inv else np.empty(0)
         self._dp_scale = dp_scale
         self._pscale = pscale
@@ -242,8 +245,53 @@ class HydraulicDamper(KernelModel, AbstractDamperModel):
             extreme_signals=extremes, switch_kinds=tuple(kinds), switch_scale=switch_scale,
             switch_names=dk.SWITCH_NAMES, n_invariants=n_inv, invariant_scale=mass_scale,
             initial_mode=np.zeros(dk.N_MODES, dtype=np.int64), stops=kinks, run_in_switch=dk.SW_CROSS,
-            stiffness=fast,
+            has_jacobian=True, stiffness=fast,
         )
+
+    def _replenished_charge(self) -> float:
+        """The charge pressure whose mass the periodic orbit with check valves has.
+
+        Check valves only add fluid, and a chamber they do not reach keeps its mass: every
+        orbit on which they stay shut is periodic, so the orbit alone does not fix the mass.
+        The one a damper reaches from its charge p0 has p0's mass when its lowest chamber
+        pressure stays at or above where the valves crack (p_c - p_crack); otherwise the
+        valves fill it until that lowest pressure is exactly there and they pass nothing
+        more. That charge is found by Brent's method on orbits without the valves (the
+        lowest pressure rises with the charge), each solved by the compiled shooting.
+        """
+        from scipy.optimize import brentq
+
+        from semidamp.solvers.compiled import CompiledShooting
+
+        r, fl = self.replenishment, self.fluid
+        target = r.pressure - r.crack_pressure
+        solver = CompiledShooting(rtol=1e-10, tolerance=1e-10, raise_on_failure=False)
+
+        def margin(charge: float) -> float:
+            """Lowest chamber pressure over the orbit charged at ``charge``, minus target
+            (-target where that orbit falls below the floor: then the valves are needed)."""
+            geometry = replace(self.geometry, charge_pressure=charge)
+            shut = HydraulicDamper(geometry, fl, self.valve, self.excitation, self.chambers, self.actuator,
+                                   self.relief, None, self.friction, self.pressure_scale)
+            solution = solver.solve(shut)
+            if solution.report.status == "invalid-input":
+                return -target
+            if not solution.report.converged:
+                raise InputError(f"the orbit with the check valves shut at a charge of {charge:g} Pa does not "
+                                 f"converge ({solution.report.message}); the replenished mass cannot be found.")
+            return solution.summary(0).chamber_pressure_min - target
+
+        p0 = self.geometry.charge_pressure
+        below = margin(p0)
+        if below >= 0.0:
+            return p0
+        # the lowest pressure rises about one for one with the charge: step up until above
+        high = p0 + max(-below, target)
+        for _ in range(40):
+            if margin(high) >= 0.0:
+                break
+            high += 2.0 * (high - p0)
+        return brentq(margin, p0, high, xtol=1e-10 * high, rtol=1e-12)
 
     def _with_charge_mass(self, p1: float, p2: float, mass0: float, low: float) -> list[float]:
         """(p1 + s, p2 + s) with the common shift s that gives the chambers at psi = 0 the

@@ -27,7 +27,7 @@ import math
 import numba as nb
 
 from semidamp.models import components as cp
-from semidamp.models.kernels import EVENT, FAIL, INNER, LAND, rhs_kernel, transition_kernel
+from semidamp.models.kernels import EVENT, FAIL, INNER, LAND, jacobian_kernel, rhs_kernel, transition_kernel
 
 # ----------------------------------------------------------------------------- header of p
 (H_MODEL, H_AREA, H_V01, H_V02, H_OMEGA, H_INV_OMEGA, H_BETA, H_EL, H_ALPHA, H_N, H_PATM, H_PMIN, H_P0, H_RHO,
@@ -125,6 +125,21 @@ def _check_flow(pressure, p):
 
 
 @nb.njit(**INNER)
+def _check_flow_slope(pressure, p):
+    """d/d pressure of :func:`_check_flow`."""
+    if p[H_CV_P] < 0.0:
+        return 0.0
+    drop = p[H_CV_P] - pressure
+    lift = (drop - p[H_CV_CRACK]) / p[H_CV_SPAN]
+    if lift <= 0.0:
+        return 0.0
+    root = math.sqrt(drop)
+    if lift >= 1.0:
+        return -p[H_CV_K] / (2.0 * root)
+    return -p[H_CV_K] * (root / p[H_CV_SPAN] + lift / (2.0 * root))
+
+
+@nb.njit(**INNER)
 def _actuator_rhs(psi, c, s, x, mode, p, command, f):
     """d/dpsi of the actuator states (the normalized opening follows the command)."""
     kind = int(p[H_ACT_KIND])
@@ -208,6 +223,147 @@ def core_rhs(psi, c, s, x, mode, p, y, rate, f):
         f[1] = cp.bulk_modulus(p2, e_l, alpha, n, p_atm) / v2 * (in2 * inv_omega - area * rate)
     _actuator_rhs(psi, c, s, x, mode, p, command, f)
     _poppet_rhs(dp, x, mode, p, f)
+
+
+@nb.njit(**INNER)
+def _total_flow(dp, scale, x, p):
+    q_main, q_static, q_leak, q_pop, _ = flows(dp, scale, x, p)
+    return q_main + q_static + q_leak + q_pop
+
+
+@nb.njit(**INNER)
+def _flow_derivatives(dp, scale, x, p):
+    """(Q, dQ/d dp, dQ/d scale, dQ/d lift_a, dQ/d lift_b) of every restrictor between the
+    chambers. At the sqrt law's corner (|dp| below 1e-7 of the pressure scale) dQ/d dp is
+    the secant over +-1e-7 of the scale: finite, as central differences would give it."""
+    q_main, q_static, q_leak, q_pop, slope = flows(dp, scale, x, p)
+    q = q_main + q_static + q_leak + q_pop
+    dq_a, dq_b = 0.0, 0.0
+    if int(p[H_REL_KIND]) == DYNAMIC_RELIEF:
+        i = int(p[H_I_POP])
+        root = math.sqrt(abs(dp))
+        sign = 1.0 if dp >= 0.0 else -1.0
+        for k in range(2):
+            lift = x[i + 2 * k]
+            if lift < p[H_POP_XMAX]:
+                dq = p[H_REL_K] * p[H_REL_MAXA] / p[H_POP_XMAX] * root * sign
+                if k == 0:
+                    dq_a = dq
+                else:
+                    dq_b = dq
+            if lift > 0.0 and root > 0.0:
+                slope += p[H_REL_K] * p[H_REL_MAXA] * min(lift / p[H_POP_XMAX], 1.0) / (2.0 * root)
+    delta = 1e-7 * p[H_SCALE]
+    if abs(dp) < delta or not math.isfinite(slope):
+        slope = (_total_flow(dp + delta, scale, x, p) - _total_flow(dp - delta, scale, x, p)) / (2.0 * delta)
+    dq_scale = 0.0
+    if int(p[H_ACT_KIND]) != IDEAL and scale != 0.0:
+        ds = 1e-7 * abs(scale)
+        dynamic = int(p[H_REL_KIND]) == DYNAMIC_RELIEF
+        up = cp.network_flow(dp, scale + ds, p, int(p[H_OFF_NET]), dynamic)[0]
+        down = cp.network_flow(dp, scale - ds, p, int(p[H_OFF_NET]), dynamic)[0]
+        dq_scale = (up - down) / (2.0 * ds)
+    return q, slope, dq_scale, dq_a, dq_b
+
+
+@nb.njit(**INNER)
+def core_jacobian(psi, c, s, x, mode, p, y, rate, J):
+    """d(dx/dpsi)/dx of :func:`core_rhs` into J (zeroed first), for the piston motion y,
+    dy/dpsi. The chambers' rows carry the flows' derivatives, the mixture's dE/dP and
+    dv/dP = -v/E; the actuator's and poppets' rows are linear in their states."""
+    n = J.shape[0]
+    for i in range(n):
+        for j in range(n):
+            J[i, j] = 0.0
+    area = p[H_AREA]
+    v1 = p[H_V01] - area * y
+    v2 = p[H_V02] + area * y
+    command, actual = opening(psi, c, s, x, p)
+    ratio = p[int(p[H_OFF_ACT]) + 1]
+    scale = ratio * actual
+    inv_omega = p[H_INV_OMEGA]
+    i_act = int(p[H_I_ACT])
+    i_pop = int(p[H_I_POP])
+    two = int(p[H_MODEL]) == TWO_CHAMBER
+    dp = x[0] - x[1] if two else x[0]
+    q, q_dp, q_scale, q_a, q_b = _flow_derivatives(dp, scale, x, p)
+    # the columns through which the flow depends on the other states
+    cols = (i_act, i_pop, i_pop + 2)
+    dq = (q_scale * ratio if i_act >= 0 else 0.0, q_a, q_b)
+    if not two:
+        capacity = (v1 + v2) / (v1 * v2) / p[H_BETA]
+        J[0, 0] = -capacity * q_dp * inv_omega
+        for k in range(3):
+            if cols[k] >= 0 and (k == 0 or i_pop >= 0):
+                J[0, cols[k]] -= capacity * dq[k] * inv_omega
+    else:
+        p1, p2 = x[0], x[1]
+        e_l, alpha, n_pol, p_atm = p[H_EL], p[H_ALPHA], p[H_N], p[H_PATM]
+        va = cp.specific_volume(p1, e_l, alpha, n_pol, p_atm)
+        vb = cp.specific_volume(p2, e_l, alpha, n_pol, p_atm)
+        e1 = cp.bulk_modulus(p1, e_l, alpha, n_pol, p_atm)
+        e2 = cp.bulk_modulus(p2, e_l, alpha, n_pol, p_atm)
+        de1 = cp.bulk_modulus_slope(p1, e_l, alpha, n_pol, p_atm)
+        de2 = cp.bulk_modulus_slope(p2, e_l, alpha, n_pol, p_atm)
+        dva, dvb = -va / e1, -vb / e2  # dv/dP = -v/E, the definition of E
+        upstream_1 = dp >= 0.0
+        v_up = va if upstream_1 else vb
+        r1, r2 = va / v_up, vb / v_up
+        in1, in2 = -q * r1, q * r2
+        dcheck1, dcheck2, check1, check2, vc = 0.0, 0.0, 0.0, 0.0, 1.0
+        if p[H_CV_P] >= 0.0:
+            vc = p[H_V_UP]
+            check1, dcheck1 = _check_flow(p1, p), _check_flow_slope(p1, p)
+            check2, dcheck2 = _check_flow(p2, p), _check_flow_slope(p2, p)
+            in1 += check1 * va / vc
+            in2 += check2 * vb / vc
+        # d/dp1 and d/dp2 (k = 0, 1) of the inflows per chamber
+        for k in range(2):
+            d_q = q_dp if k == 0 else -q_dp
+            d_va = dva if k == 0 else 0.0
+            d_vb = dvb if k == 1 else 0.0
+            d_up = (d_va if upstream_1 else d_vb)
+            d_r1 = (d_va * v_up - va * d_up) / (v_up * v_up)
+            d_r2 = (d_vb * v_up - vb * d_up) / (v_up * v_up)
+            d_in1 = -d_q * r1 - q * d_r1
+            d_in2 = d_q * r2 + q * d_r2
+            if p[H_CV_P] >= 0.0:
+                d_in1 += ((dcheck1 if k == 0 else 0.0) * va + check1 * d_va) / vc
+                d_in2 += ((dcheck2 if k == 1 else 0.0) * vb + check2 * d_vb) / vc
+            J[0, k] = e1 / v1 * d_in1 * inv_omega
+            J[1, k] = e2 / v2 * d_in2 * inv_omega
+        J[0, 0] += de1 / v1 * (in1 * inv_omega + area * rate)
+        J[1, 1] += de2 / v2 * (in2 * inv_omega - area * rate)
+        for k in range(3):
+            if cols[k] >= 0 and (k == 0 or i_pop >= 0):
+                J[0, cols[k]] -= e1 / v1 * dq[k] * r1 * inv_omega
+                J[1, cols[k]] += e2 / v2 * dq[k] * r2 * inv_omega
+    # the actuator
+    kind = int(p[H_ACT_KIND])
+    m = mode[MODE_ACT] if kind != IDEAL else ACT_FREE
+    if kind == FIRST_ORDER and m != AT_MIN and m != AT_MAX:
+        if abs(p[H_ACT_W] * (command - x[i_act])) < p[H_ACT_RATE]:
+            J[i_act, i_act] = -p[H_ACT_W] * inv_omega
+    elif kind == SECOND_ORDER and m != AT_MIN and m != AT_MAX:
+        J[i_act, i_act + 1] = inv_omega
+        if m == ACT_FREE:
+            w = p[H_ACT_W]
+            J[i_act + 1, i_act] = -w * w * inv_omega
+            J[i_act + 1, i_act + 1] = -2.0 * p[H_ACT_Z] * w * inv_omega
+    # the poppets
+    if int(p[H_REL_KIND]) == DYNAMIC_RELIEF:
+        mass = p[H_POP_MASS]
+        for k in range(2):
+            if mode[k] != FREE:
+                continue
+            j = i_pop + 2 * k
+            J[j, j + 1] = inv_omega
+            J[j + 1, j] = -p[H_POP_KS] / mass * inv_omega
+            J[j + 1, j + 1] = -p[H_POP_C] / mass * inv_omega
+            push = p[H_POP_AS] / mass * inv_omega * (1.0 if k == 0 else -1.0)
+            J[j + 1, 0] = push
+            if two:
+                J[j + 1, 1] = -push
 
 
 @nb.njit(**INNER)
@@ -455,6 +611,12 @@ def core_invariants(psi, c, s, x, mode, p, y, out):
 def rhs(psi, c, s, x, mode, p, f):
     y, rate = cp.excitation(psi, c, s, p, int(p[H_OFF_EXC]))
     core_rhs(psi, c, s, x, mode, p, y, rate, f)
+
+
+@jacobian_kernel
+def jacobian(psi, c, s, x, mode, p, J):
+    y, rate = cp.excitation(psi, c, s, p, int(p[H_OFF_EXC]))
+    core_jacobian(psi, c, s, x, mode, p, y, rate, J)
 
 
 @rhs_kernel

@@ -3,7 +3,7 @@ Newton shooting with SciPy for one that does not."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -24,6 +24,7 @@ class AutoSolver(AbstractPeriodicSolver):
     def _solve(self, model: AbstractModel, x0: np.ndarray | None = None) -> PeriodicSolution:
         from semidamp.models.packing import NotCompilable
         from semidamp.solvers.compiled import CompiledShooting
+        from semidamp.solvers.integrator import STALLED
 
         common = {"rtol": self.rtol, "tolerance": self.tolerance, "raise_on_failure": False,
                   "max_iterations": self.max_iterations, "max_events": self.max_events}
@@ -32,4 +33,14 @@ class AutoSolver(AbstractPeriodicSolver):
         except NotCompilable:
             return Shooting(integrator=self.integrator, **common)._solve(model, x0)
         integrator = self.integrator if self.integrator in ("DOP853", "Radau") else "auto"
-        return CompiledShooting(integrator=integrator, **common)._solve(model, x0)
+        solution = CompiledShooting(integrator=integrator, **common)._solve(model, x0)
+        if solution.outcome.status == STALLED and self.rtol > self.tolerance / 10:
+            # Newton reached the integrator's noise above the tolerance (many events amplify
+            # it): once more with a tolerance-limited rtol, and the report says so
+            retry = dict(common, rtol=max(self.tolerance / 10, 1e-13))
+            again = CompiledShooting(integrator=integrator, **retry)._solve(model, x0)
+            note = (f" (integrated at rtol {retry['rtol']:.0e}: at solver.rtol = {self.rtol:.0e} the residual "
+                    "stalled at the integrator's noise)")
+            again.report = replace(again.report, message=again.report.message + note)
+            return again
+        return solution

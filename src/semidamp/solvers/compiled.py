@@ -146,6 +146,12 @@ class CompiledShooting(AbstractPeriodicSolver):
         elif status == it.FAILED_SWITCH:
             message = model.switch_message(int(outcome.out[pr.OUT_SWITCH]), float(outcome.out[pr.OUT_FAIL_PSI]))
             kind = "invalid-input"
+        elif status == it.STALLED:
+            message = (f"not converged: the periodicity residual stalls at {outcome.residual:.2e} after "
+                       f"{outcome.iterations} Newton iterations, above solver.tolerance = {self.tolerance:.1e}: "
+                       f"that is the integrator's own noise at solver.rtol = {self.rtol:.1e} (a solution with "
+                       f"many events amplifies it). Tighten solver.rtol to {self.tolerance / 10:.0e} or loosen "
+                       "solver.tolerance.")
         elif status in STATUS_MESSAGES:
             message = "the compiled integrator failed: " + STATUS_MESSAGES[status].format(
                 max_steps=self.max_steps, max_events=self.max_events)

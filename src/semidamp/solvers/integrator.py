@@ -82,7 +82,7 @@ PI_BETA = 0.04
 GAUSS = 0.5 / math.sqrt(3.0)  # Gauss-Legendre nodes 1/2 -+ GAUSS on [0, 1]
 
 # status codes
-OK, STEP_TOO_SMALL, TOO_MANY_STEPS, NOT_FINITE, FAILED_SWITCH, TOO_MANY_EVENTS, NOT_CONVERGED = range(7)
+OK, STEP_TOO_SMALL, TOO_MANY_STEPS, NOT_FINITE, FAILED_SWITCH, TOO_MANY_EVENTS, NOT_CONVERGED, STALLED = range(8)
 
 # integer settings (``ci``)
 CI_ORDERS, CI_HAS_JAC, CI_VARIATIONAL, CI_STOP_SWITCH, CI_MAX_STEPS, CI_MAX_EVENTS = range(6)
@@ -389,10 +389,16 @@ def magnus_step(rhs, jac, has_jac, psi, c0, s0, h, x, x_new, f_old, f_new, mode,
     k = math.sqrt(3.0) / 12.0 * h * h
     matmul(J2, J1, w1)
     matmul(J1, J2, w2)
+    # exp(Omega) in the states' scales, D^-1 Omega D with D = diag(xscale): the same
+    # exponential, but the norm that sets the squarings is the dynamics' (h |lambda|), not
+    # that of the units (Pa per m of poppet lift would cost thirty squarings a step)
     for i in range(n):
         for j in range(n):
-            omega[i, j] = 0.5 * h * (J1[i, j] + J2[i, j]) + k * (w1[i, j] - w2[i, j])
+            omega[i, j] = (0.5 * h * (J1[i, j] + J2[i, j]) + k * (w1[i, j] - w2[i, j])) * xscale[j] / xscale[i]
     expm_small(omega, E, w1, w2, w3, w4)
+    for i in range(n):
+        for j in range(n):
+            E[i, j] *= xscale[i] / xscale[j]
     matmul(E, phi, w1)
     for i in range(n):
         for j in range(n):

@@ -39,6 +39,7 @@ from semidamp.solvers.integrator import (
     N_INFO,
     NOT_CONVERGED,
     OK,
+    STALLED,
     TWO_PI,
     compiled_integrate,
     start_background_compile,
@@ -272,6 +273,8 @@ def solve_one(integrate, rhs, jac, signals, switches, transition, invariants, p,
     iterations = 0
     status = OK
     polish = True
+    best = math.inf
+    stalls = 0
     max_iterations = pi[PI_MAX_ITERATIONS]
     while iterations < max_iterations:
         iterations += 1
@@ -303,19 +306,29 @@ def solve_one(integrate, rhs, jac, signals, switches, transition, invariants, p,
             for i in range(n_inv):
                 residual = max(residual, abs(inv_r[i]) / inv_scale[i])
         step = newton_step(monodromy, gap, inv_r, inv_grad, xscale, inv_scale)
+        distance = 0.0  # Newton's estimate of the distance to the orbit
+        for i in range(n):
+            distance = max(distance, abs(step[i]) / xscale[i])
         if residual <= tolerance:
-            norm = 0.0
-            for i in range(n):
-                for j in range(n):
-                    norm = max(norm, abs(monodromy[i, j]) * xscale[j] / xscale[i])
-            if polish and norm > 1e-6 and iterations < max_iterations:
-                # A weakly contracting map keeps a defect of about the residual on the whole
-                # window; one more window from the Newton update removes it.
+            if polish and distance > tolerance and iterations < max_iterations:
+                # A weakly contracting map (a multiplier near 1) is farther from its orbit
+                # than its residual says, residual / (1 - mu): one more window from the
+                # Newton update removes that defect.
                 polish = False
                 for i in range(n):
                     x[i] += step[i]
                 continue
             break
+        # Newton converges quadratically down to the integrator's noise (the period's map
+        # is smooth only to about rtol): a residual that stops falling has reached it
+        if residual < 0.5 * best or residual > 1e3 * tolerance:
+            best = min(best, residual)
+            stalls = 0
+        else:
+            stalls += 1
+            if stalls >= 3:
+                status = STALLED
+                break
         limit = 0.0
         for i in range(n):
             limit = max(limit, abs(step[i]) / xscale[i])

@@ -309,6 +309,8 @@ def stage_quadrature(signals, psi, c0, s0, x, Z, h, mode, p, sig, harm, integ, n
 (RS_H_OLD, RS_ERR_OLD, RS_HAS_LU, RS_CURRENT_JAC, RS_LU_H,
  RS_HAS_DENSE, RS_DENSE_H, RS_ITER, RS_RATE, RS_SAFETY) = range(10)
 N_RS = 10
+#: RS_CURRENT_JAC: 0 an older Jacobian, 1 the model's at this point, 2 the secant over the step
+SECANT_JAC = 2.0
 
 
 @nb.njit(**INNER)
@@ -350,10 +352,15 @@ def radau_step(rhs, jac, has_jac, psi, c0, s0, x, f, h, mode, p, atol, rtol, tol
                                                   LANDING_MAXITER if fixed else NEWTON_MAXITER)
             evals += 3 * n_iter
             if not converged:
-                if rs[RS_CURRENT_JAC] > 0.0:
+                if rs[RS_CURRENT_JAC] >= SECANT_JAC or (rs[RS_CURRENT_JAC] > 0.0 and not has_jac):
                     break
-                evals += step_jacobian(rhs, jac, has_jac, psi, c0, s0, x, f, h, mode, p, J, xs, fa, fb, xscale)
-                rs[RS_CURRENT_JAC] = 1.0
+                # a fresh Jacobian at the step's start, and if that one was fresh already (the
+                # model's, at a sqrt corner whose slope is all but infinite) the secant over
+                # the step's range
+                secant = has_jac and rs[RS_CURRENT_JAC] > 0.0
+                evals += step_jacobian(rhs, jac, has_jac and not secant, psi, c0, s0, x, f, h, mode, p, J, xs, fa,
+                                       fb, xscale)
+                rs[RS_CURRENT_JAC] = SECANT_JAC if secant else 1.0
                 rs[RS_HAS_LU] = 0.0
                 if rs[RS_HAS_DENSE] > 0.0:
                     dense_guess(Q_old, rs[RS_DENSE_H], h, Z)

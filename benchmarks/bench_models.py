@@ -1,0 +1,111 @@
+"""What the real damper's parts cost on the compiled path, at the same accuracy.
+
+Run as ``python benchmarks/bench_models.py`` (``--quick``: fewer tolerances). The ladder of
+models, all on the Table 1 schedule at Table 2 values:
+
+1. single-state (the paper's model);
+2. two chambers at 3 MPa with 1 % air;
+3. + a pair of dynamic relief poppets (Fig. 14's: 4 g, 260 Hz), once with the damping
+   ratio 0.7 of Fig. 14, at which the poppets buzz against the chambers (about 130 lift-offs
+   and seatings a cycle), and once well damped (4), at which they lift and seat once;
+4. + a second-order valve actuator (50 Hz, damping ratio 0.7).
+
+For each model a reference is computed by an independent integrator (SciPy's DOP853,
+marched to its periodic state at rtol 1e-10); then semidamp's compiled shooting at a ladder
+of tolerances, and per model the loosest tolerance whose harmonics are within 1e-6 of the
+peak force of the reference is timed: the cost "at the same accuracy". The peer beside it
+is what a user of SciPy would run on the same model: semidamp's SciPy time marching
+(``solve_ivp`` with events for every switch) at rtol 1e-8.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import numpy as np
+
+import semidamp as sd
+from semidamp.solvers import TimeMarching
+from semidamp.solvers.compiled import CompiledShooting
+
+TABLE1 = {"kind": "piecewise", "azimuth_deg": [0, 45, 75, 105, 135, 360], "perturbation": [0, 0, -0.75, -0.75, 0, 0]}
+TWO = {"activity": TABLE1, "damper": {"model": "two-chamber", "charge_pressure": 3e6}, "fluid": {"air_fraction": 0.01}}
+POPPETS = {"model": "dynamic", "max_area": 3e-5, "crack_pressure": 3.0e6, "full_open_pressure": 3.6e6, "mass": 0.004,
+           "seat_diameter": 0.006}
+ACTUATOR = {"kind": "second-order", "natural_frequency": 50.0, "damping_ratio": 0.7}
+TARGET = 1e-6  # max harmonic error / peak force
+
+
+def ladder() -> dict[str, dict]:
+    out = {"single-state": {"activity": TABLE1}, "two-chamber, 1 % air": TWO}
+    for zeta, label in ((0.7, "buzzing"), (4.0, "damped")):
+        relief = dict(TWO, relief=dict(POPPETS, damping_ratio=zeta))
+        out[f"+ relief poppets, zeta {zeta:g} ({label})"] = relief
+        out[f"+ relief ({label}) + 2nd-order actuator"] = dict(relief, actuator=ACTUATOR)
+    return out
+
+
+def timed(function, repeats: int) -> tuple[float, object]:
+    times, out = [], None
+    for _ in range(repeats):
+        start = time.perf_counter()
+        out = function()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times), out
+
+
+def harmonic_error(summary, reference) -> float:
+    gap = np.hypot(summary.harmonics.cos[1:9] - reference.harmonics.cos[1:9],
+                   summary.harmonics.sin[1:9] - reference.harmonics.sin[1:9])
+    return float(np.max(gap) / reference.peak_force)
+
+
+def at_the_same_accuracy(model, reference, integrator: str, tolerances, repeats: int):
+    """(rtol, seconds, error, report) at the loosest rtol whose harmonics meet TARGET."""
+    for rtol in tolerances:
+        solver = CompiledShooting(rtol=rtol, tolerance=rtol, integrator=integrator, raise_on_failure=False)
+        solution = solver.solve(model)  # compiles on first use, outside the timing
+        if not solution.report.converged:  # e.g. stalled at the integrator's noise: tighter
+            continue
+        error = harmonic_error(solution.summary(8), reference)
+        if error <= TARGET:
+            seconds, solution = timed(lambda s=solver, m=model: s.solve(m), repeats)
+            return rtol, seconds, error, solution.report
+    raise SystemExit(f"{integrator}: no tolerance down to {tolerances[-1]:g} meets the accuracy target")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--quick", action="store_true", help="fewer tolerances and repeats")
+    args = parser.parse_args()
+    tolerances = (1e-5, 1e-6, 1e-7, 1e-8) if args.quick else (1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9)
+    repeats = 3 if args.quick else 7
+    cases = ladder()
+    print(f"semidamp {sd.__version__}: the real damper's parts at the same accuracy "
+          f"(max harmonic error <= {TARGET:g} of the peak force)\n")
+    rows = []
+    for name, mapping in cases.items():
+        model = sd.load_case(mapping).model()
+        print(f"{name}: reference (SciPy DOP853 marching, rtol 1e-10) ...", flush=True)
+        reference = TimeMarching(rtol=1e-10, tolerance=1e-10, integrator="DOP853").solve(model).summary(8)
+        peer, _ = timed(lambda m=model: TimeMarching(rtol=1e-8, tolerance=1e-8, integrator="DOP853").solve(m), 1)
+        picks = {integrator: at_the_same_accuracy(model, reference, integrator, tolerances, repeats)
+                 for integrator in ("auto", "DOP853", "Radau")}
+        rows.append((name, model.compiled().n_states, picks, peer))
+
+    single = rows[0][2]["auto"][1]
+    print("\n| model | states | auto: integrator, rtol | ms / solution | vs single-state | harmonic err / peak | "
+          "events / cycle | DOP853: rtol, ms | Radau: rtol, ms | SciPy marching rtol 1e-8, ms |")
+    print("| --- | ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
+    for name, n, picks, peer in rows:
+        rtol, seconds, error, report = picks["auto"]
+        others = " | ".join(f"{picks[k][0]:.0e}, {picks[k][1] * 1e3:.2f}" for k in ("DOP853", "Radau"))
+        print(f"| {name} | {n} | {report.integrator.split()[0]}, {rtol:.0e} | {seconds * 1e3:.2f} | "
+              f"{seconds / single:.1f}x | {error:.1e} | {report.events} | {others} | {peer * 1e3:.0f} |")
+    print("\ntarget: each model at most 5x the single-state case")
+
+
+if __name__ == "__main__":
+    main()
