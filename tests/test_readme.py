@@ -1,6 +1,7 @@
 """The README's Python examples run as written."""
 
 import re
+import runpy
 from pathlib import Path
 
 import pytest
@@ -10,8 +11,11 @@ BLOCKS = re.findall(r"```python\n(.*?)```", README, flags=re.S)
 
 
 @pytest.mark.parametrize("code", BLOCKS, ids=[f"block{i}" for i in range(len(BLOCKS))])
-def test_readme_example_runs(code, capsys):
-    exec(compile(code, "README.md", "exec"), {})
+def test_readme_example_runs(code, capsys, tmp_path):
+    # as a user runs it: from a script file (compiled kernels are cached next to their source)
+    script = tmp_path / "example.py"
+    script.write_text(code)
+    runpy.run_path(str(script), run_name="__main__")
     assert capsys.readouterr().out  # every example prints something
 
 

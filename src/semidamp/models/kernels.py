@@ -39,6 +39,9 @@ from dataclasses import dataclass, field
 import numba as nb
 import numpy as np
 from numba import types
+from numba.core import cgutils
+from numba.experimental.function_type import _get_jit_address, _get_wrapper_address
+from numba.extending import intrinsic
 
 from semidamp.errors import InputError
 
@@ -85,6 +88,40 @@ def compile_for(dispatcher, signature) -> None:
     dispatcher.disable_compile()
 
 
+def function_addresses(dispatcher, signature) -> tuple[int, int]:
+    """(C wrapper address, Numba-convention address) of ``dispatcher`` compiled for
+    ``signature``: what a first-class function value holds, as plain integers."""
+    return _get_wrapper_address(dispatcher, signature), _get_jit_address(dispatcher, signature)
+
+
+def from_addresses_of(function_type):
+    """An intrinsic making a first-class function value of ``function_type`` from the two
+    addresses of :func:`function_addresses`.
+
+    Compiled entry points take their functions this way, as an int64 array: Numba types a
+    dispatcher passed from Python anew at every call (some 40 microseconds each, with the
+    GIL held), an integer costs nothing."""
+
+    @intrinsic
+    def from_addresses(typingctx, c_address, jit_address):
+        def codegen(context, builder, signature, args):
+            value = cgutils.create_struct_proxy(function_type)(context, builder)
+            pointer = context.get_value_type(types.voidptr)
+            value.c_addr = builder.inttoptr(args[0], pointer)
+            value.jit_addr = builder.inttoptr(args[1], pointer)
+            value.py_addr = context.get_constant_null(types.voidptr)
+            return value._getvalue()
+
+        return function_type(types.int64, types.int64), codegen
+
+    return from_addresses
+
+
+rhs_from_addresses = from_addresses_of(RHS_TYPE)
+jacobian_from_addresses = from_addresses_of(JACOBIAN_TYPE)
+transition_from_addresses = from_addresses_of(TRANSITION_TYPE)
+
+
 class Kernel:
     """A model function compiled for its one signature on first use (or loaded from the
     cache), not at import: importing a model costs nothing, and a process that never
@@ -107,6 +144,13 @@ class Kernel:
                     compile_for(dispatcher, self.signature)
                     self._dispatcher = dispatcher
         return self._dispatcher
+
+    @property
+    def addresses(self) -> tuple[int, int]:
+        """:func:`function_addresses` of the compiled function (compiling it if needed)."""
+        if getattr(self, "_addresses", None) is None:
+            self._addresses = function_addresses(self.dispatcher, self.signature)
+        return self._addresses
 
     def __call__(self, *args):
         return self.dispatcher(*args)
@@ -159,9 +203,28 @@ class Kernels:
 
     def functions(self) -> tuple:
         """(rhs, jacobian, signals, switches, transition, invariants), compiled, with stand-ins."""
-        return tuple(_compiled(f) for f in (self.rhs, self.jacobian or no_jacobian, self.signals,
-                                            self.switches or no_switches, self.transition or no_transition,
-                                            self.invariants or no_switches))
+        return tuple(_compiled(f) for f in self._with_stand_ins())
+
+    def _with_stand_ins(self) -> tuple:
+        return (self.rhs, self.jacobian or no_jacobian, self.signals, self.switches or no_switches,
+                self.transition or no_transition, self.invariants or no_switches)
+
+    def addresses(self) -> np.ndarray:
+        """The :func:`function_addresses` of :meth:`functions`, flat (12 int64): how the
+        compiled solvers take them."""
+        cached = self.__dict__.get("_addresses")
+        if cached is None:
+            pairs = []
+            signatures = (RHS_SIGNATURE, JACOBIAN_SIGNATURE, RHS_SIGNATURE, RHS_SIGNATURE, TRANSITION_SIGNATURE,
+                          RHS_SIGNATURE)
+            for function, signature in zip(self._with_stand_ins(), signatures, strict=True):
+                if isinstance(function, Kernel):
+                    pairs.extend(function.addresses)
+                else:  # a plain Numba dispatcher
+                    pairs.extend(function_addresses(function, signature))
+            cached = np.array(pairs, dtype=np.int64)
+            object.__setattr__(self, "_addresses", cached)
+        return cached
 
 
 @dataclass(frozen=True)

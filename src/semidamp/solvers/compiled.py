@@ -129,7 +129,7 @@ class CompiledShooting(AbstractPeriodicSolver):
         out = np.zeros(pr.N_OUT)
         counters = np.zeros(4, dtype=np.int64)
         it.start_background_compile()  # before the kernels compile, on a cold cache
-        pr.solve_periodic(*system.kernels.functions(), system.params, x0, mode0, np.asarray(system.stops, float),
+        pr.solve_periodic(system.kernels, system.params, x0, mode0, np.asarray(system.stops, float),
                           pi, pf, np.asarray(system.state_scale, float), harm, integ, ext,
                           np.asarray(system.signal_scale, float), np.array(system.switch_kinds, dtype=np.int64),
                           np.asarray(system.switch_scale, float), np.asarray(system.invariant_scale, float),
@@ -187,7 +187,7 @@ class CompiledShooting(AbstractPeriodicSolver):
         grid_sig = np.full((grid.size, len(system.signal_names)), np.nan)
         pi, pf, harm, integ, ext = settings(self, system, 0)
         info = np.zeros(it.N_INFO)
-        pr.sample(*system.kernels.functions()[:5], system.params, np.asarray(x0, float), np.asarray(mode0, np.int64),
+        pr.sample(system.kernels, system.params, np.asarray(x0, float), np.asarray(mode0, np.int64),
                   np.asarray(system.stops, float), grid, pi, pf, np.asarray(system.state_scale, float), harm, integ,
                   ext, np.asarray(system.signal_scale, float), np.array(system.switch_kinds, dtype=np.int64),
                   np.asarray(system.switch_scale, float), grid_x, grid_mode, grid_sig, info, np.zeros(4, np.int64),

@@ -46,6 +46,7 @@ from semidamp.models.kernels import (
     RHS_TYPE,
     TRANSITION_TYPE,
     compile_for,
+    from_addresses_of,
 )
 
 TWO_PI = 2.0 * math.pi
@@ -978,6 +979,7 @@ INTEGRATE_SIGNATURE = types.void(RHS_TYPE, JACOBIAN_TYPE, RHS_TYPE, RHS_TYPE, TR
                                  types.float64, _V, _I, _V, _V, _I, _I, _I, _V, _I, _V, _V, _M, _M, _V, _M,
                                  types.int64[:, ::1], _M, _V, _I)
 INTEGRATE_TYPE = types.FunctionType(INTEGRATE_SIGNATURE)
+integrate_from_addresses = from_addresses_of(INTEGRATE_TYPE)
 
 
 _BACKGROUND: list = []

@@ -1,9 +1,11 @@
 """The compiled periodic solver: a run-in and Newton shooting on one window, for one
 model or a batch of them in one GIL-free parallel loop.
 
-The entry points have explicit signatures with first-class function types for the model's
-kernels, so they are compiled once for every model and cached on disk; a new model only
-brings its own kernels (see :mod:`semidamp.models.kernels`).
+The solvers take the model's kernels (and the integrator) as first-class functions, so they
+are compiled once for every model and cached on disk; a new model only brings its own
+kernels (see :mod:`semidamp.models.kernels`). The entry points receive those functions as
+their addresses in one int64 array (``fns``: integrator, rhs, Jacobian, signals, switches,
+transition, invariants, two addresses each), which costs nothing to pass from Python.
 """
 
 from __future__ import annotations
@@ -14,7 +16,15 @@ import numba as nb
 import numpy as np
 from numba import types
 
-from semidamp.models.kernels import ALLOCATING, INNER, JACOBIAN_TYPE, JIT, RHS_TYPE, TRANSITION_TYPE, compile_for
+from semidamp.models.kernels import (
+    ALLOCATING,
+    INNER,
+    JIT,
+    compile_for,
+    jacobian_from_addresses,
+    rhs_from_addresses,
+    transition_from_addresses,
+)
 from semidamp.solvers.integrator import (
     CF_H0,
     CF_RTOL,
@@ -33,7 +43,6 @@ from semidamp.solvers.integrator import (
     INFO_PSI,
     INFO_STATUS,
     INFO_SWITCH,
-    INTEGRATE_TYPE,
     N_CF,
     N_CI,
     N_INFO,
@@ -42,6 +51,7 @@ from semidamp.solvers.integrator import (
     STALLED,
     TWO_PI,
     compiled_integrate,
+    integrate_from_addresses,
     start_background_compile,
 )
 
@@ -59,7 +69,6 @@ V = types.float64[::1]
 I64 = types.int64[::1]
 M2 = types.float64[:, ::1]
 M3 = types.float64[:, :, ::1]
-KERNEL_ARGS = (RHS_TYPE, JACOBIAN_TYPE, RHS_TYPE, RHS_TYPE, TRANSITION_TYPE, RHS_TYPE)
 
 
 @nb.njit(**ALLOCATING)
@@ -186,7 +195,7 @@ def _invariants_at(invariants, psi, x, mode, p, xscale, r, grad, work, r2):
             grad[i, j] = (grad[i, j] - r2[i]) / (2.0 * h)
 
 
-@nb.njit(**JIT)
+@nb.njit(**ALLOCATING)
 def solve_one(integrate, rhs, jac, signals, switches, transition, invariants, p, x0, mode0, kinks, pi, pf, xscale,
               harm, integ, ext, sig_scale, sw_kind, sw_scale, inv_scale, x_out, mode_out, monodromy, quad, extremes,
               out, counters):
@@ -355,22 +364,38 @@ def solve_one(integrate, rhs, jac, signals, switches, transition, invariants, p,
     out[OUT_NJEV] = njev
 
 
-_ONE = types.void(INTEGRATE_TYPE, *KERNEL_ARGS, V, V, I64, V, I64, V, V, I64, I64, I64, V, I64, V, V, V, I64, M2, V,
-                  M2, V, I64)
+_ONE = types.void(I64, V, V, I64, V, I64, V, V, I64, I64, I64, V, I64, V, V, V, I64, M2, V, M2, V, I64)
+
+
+@nb.njit(**JIT)
+def _solve_one_at(fns, p, x0, mode0, kinks, pi, pf, xscale, harm, integ, ext, sig_scale, sw_kind, sw_scale,
+                  inv_scale, x_out, mode_out, monodromy, quad, extremes, out, counters):
+    """:func:`solve_one` with its functions given by their addresses ``fns``."""
+    solve_one(integrate_from_addresses(fns[0], fns[1]), rhs_from_addresses(fns[2], fns[3]),
+              jacobian_from_addresses(fns[4], fns[5]), rhs_from_addresses(fns[6], fns[7]),
+              rhs_from_addresses(fns[8], fns[9]), transition_from_addresses(fns[10], fns[11]),
+              rhs_from_addresses(fns[12], fns[13]), p, x0, mode0, kinks, pi, pf, xscale, harm, integ, ext, sig_scale,
+              sw_kind, sw_scale, inv_scale, x_out, mode_out, monodromy, quad, extremes, out, counters)
 
 
 I2 = types.int64[:, ::1]
-_BATCH = types.void(INTEGRATE_TYPE, *KERNEL_ARGS, M2, M2, I2, M2, I64, I64, V, M2, I64, I64, I64, M2, I64, M2, M2,
-                    M2, I2, M3, M2, M3, M2, I2, types.int64)
+_BATCH = types.void(I64, M2, M2, I2, M2, I64, I64, V, M2, I64, I64, I64, M2, I64, M2, M2, M2, I2, M3, M2, M3, M2, I2,
+                    types.int64)
 
 
 @nb.njit(parallel=True, **JIT)
-def _solve_batch(integrate, rhs, jac, signals, switches, transition, invariants, P, X0, MODE0, KINKS, n_kinks, pi, pf,
-                 XSCALE, harm, integ, ext, SIG_SCALE, sw_kind, SW_SCALE, INV_SCALE, X_OUT, MODE_OUT, MONODROMY, QUAD,
-                 EXTREMES, OUT, COUNTERS, chunk):
-    """:func:`solve_periodic` for every row of P (one case a row), in parallel over all
-    cores without the GIL. Rows are independent: results do not depend on their order or
-    on the number of threads. ``chunk`` rows go to a thread at a time."""
+def _solve_batch(fns, P, X0, MODE0, KINKS, n_kinks, pi, pf, XSCALE, harm, integ, ext, SIG_SCALE, sw_kind, SW_SCALE,
+                 INV_SCALE, X_OUT, MODE_OUT, MONODROMY, QUAD, EXTREMES, OUT, COUNTERS, chunk):
+    """:func:`solve_one` for every row of P (one case a row), in parallel over all cores
+    without the GIL. Rows are independent: results do not depend on their order or on the
+    number of threads. ``chunk`` rows go to a thread at a time."""
+    integrate = integrate_from_addresses(fns[0], fns[1])
+    rhs = rhs_from_addresses(fns[2], fns[3])
+    jac = jacobian_from_addresses(fns[4], fns[5])
+    signals = rhs_from_addresses(fns[6], fns[7])
+    switches = rhs_from_addresses(fns[8], fns[9])
+    transition = transition_from_addresses(fns[10], fns[11])
+    invariants = rhs_from_addresses(fns[12], fns[13])
     n_cases = P.shape[0]
     n_chunks = (n_cases + chunk - 1) // chunk
     for c in nb.prange(n_chunks):
@@ -382,15 +407,20 @@ def _solve_batch(integrate, rhs, jac, signals, switches, transition, invariants,
                       X_OUT[row], MODE_OUT[row], MONODROMY[row], QUAD[row], EXTREMES[row], OUT[row], COUNTERS[row])
 
 
-_SAMPLE = types.void(INTEGRATE_TYPE, *KERNEL_ARGS[:5], V, V, I64, V, V, I64, V, V, I64, I64, I64, V, I64, V, M2,
-                     types.int64[:, ::1], M2, V, I64)
+_SAMPLE = types.void(I64, V, V, I64, V, V, I64, V, V, I64, I64, I64, V, I64, V, M2, types.int64[:, ::1], M2, V, I64)
 
 
 @nb.njit(**JIT)
-def _sample(integrate, rhs, jac, signals, switches, transition, p, x0, mode0, kinks, grid, pi, pf, xscale, harm, integ,
-            ext, sig_scale, sw_kind, sw_scale, grid_x, grid_mode, grid_sig, info, counters):
+def _sample(fns, p, x0, mode0, kinks, grid, pi, pf, xscale, harm, integ, ext, sig_scale, sw_kind, sw_scale, grid_x,
+            grid_mode, grid_sig, info, counters):
     """States, modes and signals of the orbit through (x0, mode0) at psi = 0, at sorted
     azimuths ``grid`` in [0, 2 pi] (the stops are the kinks, the grid and 2 pi)."""
+    integrate = integrate_from_addresses(fns[0], fns[1])
+    rhs = rhs_from_addresses(fns[2], fns[3])
+    jac = jacobian_from_addresses(fns[4], fns[5])
+    signals = rhs_from_addresses(fns[6], fns[7])
+    switches = rhs_from_addresses(fns[8], fns[9])
+    transition = transition_from_addresses(fns[10], fns[11])
     n = x0.size
     rtol = pf[PF_RTOL]
     ci = np.zeros(N_CI, dtype=np.int64)
@@ -425,24 +455,40 @@ class _Lazy:
         self.signature = signature
         self.ready = False
 
-    def __call__(self, *args, stiff: bool = False):
-        """Run the entry point with the explicit integrator, or with Radau when ``stiff``."""
+    def __call__(self, kernels, *args, stiff: bool = False):
+        """Run the entry point on the model's ``kernels`` (a
+        :class:`~semidamp.models.kernels.Kernels`) with the explicit integrator, or with
+        Radau when ``stiff``."""
         if not self.ready:
             start_background_compile()
             with COMPILE_LOCK:
                 if not self.ready:
                     compile_for(self.dispatcher, self.signature)
                     self.ready = True
+        return self.dispatcher(function_addresses(kernels, stiff), *args)
+
+
+_INTEGRATORS: dict[bool, tuple[int, int]] = {}
+
+
+def function_addresses(kernels, stiff: bool) -> np.ndarray:
+    """The ``fns`` array of the entry points: the integrator's addresses, then the kernels'."""
+    if stiff not in _INTEGRATORS:
+        from semidamp.models.kernels import function_addresses as addresses
+        from semidamp.solvers.integrator import INTEGRATE_SIGNATURE
+
         if stiff:
             from semidamp.solvers.radau import compiled_integrate_radau
 
-            return self.dispatcher(compiled_integrate_radau(), *args)
-        return self.dispatcher(compiled_integrate(), *args)
+            _INTEGRATORS[stiff] = addresses(compiled_integrate_radau(), INTEGRATE_SIGNATURE)
+        else:
+            _INTEGRATORS[stiff] = addresses(compiled_integrate(), INTEGRATE_SIGNATURE)
+    return np.concatenate((np.array(_INTEGRATORS[stiff], dtype=np.int64), kernels.addresses()))
 
 
 #: The periodic orbit of one model by a run-in and Newton shooting on one window (see
 #: :func:`solve_one`).
-solve_periodic = _Lazy(solve_one, _ONE)
+solve_periodic = _Lazy(_solve_one_at, _ONE)
 solve_batch = _Lazy(_solve_batch, _BATCH)
 sample = _Lazy(_sample, _SAMPLE)
 
