@@ -305,10 +305,11 @@ def stage_quadrature(signals, psi, c0, s0, x, Z, h, mode, p, sig, harm, integ, n
 
 
 # ----------------------------------------------------------------------------- the stepper state
-# ``rs`` (float): [h_old, error_old, has_lu, current_jac, lu_h, has_dense, dense_h, iterations, rate, safety]
+# ``rs`` (float): [h_old, error_old, has_lu, current_jac, lu_h, has_dense, dense_h, iterations, rate, safety,
+# given_guess (Z already holds the stages' guess)]
 (RS_H_OLD, RS_ERR_OLD, RS_HAS_LU, RS_CURRENT_JAC, RS_LU_H,
- RS_HAS_DENSE, RS_DENSE_H, RS_ITER, RS_RATE, RS_SAFETY) = range(10)
-N_RS = 10
+ RS_HAS_DENSE, RS_DENSE_H, RS_ITER, RS_RATE, RS_SAFETY, RS_GIVEN_GUESS) = range(11)
+N_RS = 11
 #: RS_CURRENT_JAC: 0 an older Jacobian, 1 the model's at this point, 2 the secant over the step
 SECANT_JAC = 2.0
 
@@ -328,7 +329,9 @@ def radau_step(rhs, jac, has_jac, psi, c0, s0, x, f, h, mode, p, atol, rtol, tol
         attempts += 1
         if h < 1e-14 * (1.0 + abs(psi)):
             return STEP_TOO_SMALL, h, math.inf, attempts, evals
-        if rs[RS_HAS_DENSE] > 0.0:
+        if rs[RS_GIVEN_GUESS] > 0.0:
+            rs[RS_GIVEN_GUESS] = 0.0
+        elif rs[RS_HAS_DENSE] > 0.0:
             dense_guess(Q_old, rs[RS_DENSE_H], h, Z)
         else:
             for r in range(3):
@@ -461,6 +464,54 @@ def _root(switches, Q, x, psi, c0, s0, h, mode, p, k, g_start, g_end, tol, xs, g
     if (v > 0.0) == (g_start > 0.0) and v != 0.0:
         theta = tb
     return theta
+
+
+@nb.njit(**INNER)
+def _land(rhs, jac, has_jac, switches, psi, c0, s0, x, f, h_full, theta, mode, p, atol, rtol, newton_tol, J, lu_r,
+          piv_r, lu_c, piv_c, Z, W, dW, F, xs, x_new, f_new, Q_old, Q_full, rs, fr, fc, fa, fb, xscale, scale, err, k,
+          g_old, g_new, sw_tol, counters):
+    """Radau steps from (psi, x) that end on the crossing of switch ``k``, first found at
+    ``theta`` of the step h_full on its collocation polynomial ``Q_full``. Returns (landed,
+    step length, evaluations); on success Z, x_new, f_new and g_new describe that step."""
+    n = x.size
+    evals = 0
+    ha, va, hb, vb = 0.0, g_old[k], h_full, g_new[k]
+    h_land = theta * h_full
+    side = 0
+    for _ in range(8):
+        for r in range(3):
+            dense_at(Q_full, x, RC[r] * h_land / h_full, xs)
+            for i in range(n):
+                Z[r, i] = xs[i] - x[i]
+        rs[RS_GIVEN_GUESS] = 1.0
+        status, h_taken, error, attempts, e = radau_step(
+            rhs, jac, has_jac, psi, c0, s0, x, f, h_land, mode, p, atol, rtol, newton_tol, J, lu_r, piv_r, lu_c, piv_c,
+            Z, W, dW, F, xs, x_new, f_new, Q_old, rs, fr, fc, fa, fb, xscale, scale, err, True)
+        evals += e
+        counters[COUNT_LANDINGS] += 1
+        rs[RS_GIVEN_GUESS] = 0.0
+        if status != OK:
+            return False, h_land, evals
+        cs, sn = rotate(c0, s0, h_land)
+        switches(psi + h_land, cs, sn, x_new, mode, p, g_new)
+        v = g_new[k]
+        after = (v > 0.0) != (g_old[k] > 0.0) or v == 0.0
+        if (after and abs(v) <= 1e3 * sw_tol[k]) or abs(v) <= sw_tol[k]:
+            return True, h_land, evals
+        if after:
+            hb, vb = h_land, v
+            if side == 1:
+                va *= 0.5
+            side = 1
+        else:
+            ha, va = h_land, v
+            if side == -1:
+                vb *= 0.5
+            side = -1
+        h_land = hb - vb * (hb - ha) / (vb - va) if vb != va else 0.5 * (ha + hb)
+        if not (ha < h_land < hb):
+            h_land = 0.5 * (ha + hb)
+    return False, h_land, evals
 
 
 @nb.njit(**INNER)
@@ -655,17 +706,28 @@ def integrate_radau(rhs, jac, signals, switches, transition, p, x, mode, psi0, s
                     if theta < theta_best:
                         theta_best, event = theta, k
             if event >= 0:
-                # end the step on the crossing, on the collocation polynomial (a Newton solve of
-                # a shorter step can fail right at a sqrt corner, the polynomial cannot)
-                dense_at(Q_try, x, theta_best, x_new)
-                h_try = theta_best * h_try
-                cs, sn = rotate(c0, s0, h_try)
-                rhs(psi + h_try, cs, sn, x_new, mode, p, f_new)
-                switches(psi + h_try, cs, sn, x_new, mode, p, g_new)
-                nfev += 1
-                counters[COUNT_LANDINGS] += 1
+                # end the step on the crossing: Radau steps of that length, their guess from the
+                # step just taken, refined by Illinois until the switch is within its
+                # tolerance; their end is of the method's order 5
+                landed, h_land, evals = _land(rhs, jac, has_jac, switches, psi, c0, s0, x, f, h_try, theta_best, mode,
+                                              p, atol, rtol, newton_tol, J, lu_r, piv_r, lu_c, piv_c, Z, W, dW, F, xs,
+                                              x_new, f_new, Q, Q_try, rs, fr, fc, fa, fb, xscale, scale, err, event,
+                                              g_old, g_new, sw_tol, counters)
+                nfev += evals
+                if landed:
+                    h_try = h_land
+                    dense_polynomial(Z, Q_try)
+                else:
+                    # a Newton solve of the shorter step can fail right at a sqrt corner; the
+                    # collocation polynomial of the step taken cannot
+                    dense_at(Q_try, x, theta_best, x_new)
+                    h_try = theta_best * h_try
+                    cs, sn = rotate(c0, s0, h_try)
+                    rhs(psi + h_try, cs, sn, x_new, mode, p, f_new)
+                    switches(psi + h_try, cs, sn, x_new, mode, p, g_new)
+                    nfev += 1
+                    partial = True
                 lands = False
-                partial = True
         # ------------------------------------------------------------------ accept the step
         if partial:
             dense_quadrature(signals, psi, c0, s0, x, Q_try, theta_best, h_try, mode, p, sig, harm, integ, n_orders,
