@@ -72,6 +72,15 @@ M3 = types.float64[:, :, ::1]
 
 
 @nb.njit(**ALLOCATING)
+def identity(n):
+    """The n x n identity (np.eye would bring its error-formatting code into the build)."""
+    out = np.zeros((n, n))
+    for i in range(n):
+        out[i, i] = 1.0
+    return out
+
+
+@nb.njit(**ALLOCATING)
 def window_stops(kinks, psi_start):
     """Stops of one period from psi_start in [0, 2 pi): the kinks shifted into the window,
     2 pi itself (where the state at psi = 0 is read) and the window's end, sorted."""
@@ -232,7 +241,7 @@ def solve_one(integrate, rhs, jac, signals, switches, transition, invariants, p,
     no_grid_s = np.zeros((0, sig_scale.size))
     dummy_quad = np.zeros(1)
     dummy_ext = np.zeros((1, 4))
-    phi = np.eye(n)
+    phi = identity(n)
     x = x0.copy()
     mode = mode0.copy()
     nfev = 0
@@ -245,7 +254,8 @@ def solve_one(integrate, rhs, jac, signals, switches, transition, invariants, p,
         ci[CI_STOP_SWITCH] = run_in
         ci[CI_VARIATIONAL] = 0
         stops = np.empty(kinks.size + 1)
-        stops[: kinks.size] = kinks
+        for i in range(kinks.size):  # a loop: a slice assignment brings shape-checking code
+            stops[i] = kinks[i]
         stops[kinks.size] = TWO_PI
         integrate(rhs, jac, signals, switches, transition, p, x, mode, 0.0, stops, ci, cf, atol, empty_i, empty_i,
                   empty_i, sig_tol, sw_kind, sw_tol, dummy_quad, dummy_ext, phi, no_grid, no_grid_x, no_grid_m,
@@ -277,6 +287,7 @@ def solve_one(integrate, rhs, jac, signals, switches, transition, invariants, p,
     inv_grad = np.zeros((n_inv, n))
     work = np.zeros(n)
     xw = np.zeros(n)
+    work_gap = np.zeros(n)
     mw = mode.copy()
     residual = math.inf
     iterations = 0
@@ -306,7 +317,9 @@ def solve_one(integrate, rhs, jac, signals, switches, transition, invariants, p,
         for i in range(n):
             for j in range(n):
                 monodromy[i, j] = phi[i, j]
-        gap = xw - x
+        gap = work_gap
+        for i in range(n):
+            gap[i] = xw[i] - x[i]
         residual = 0.0
         for i in range(n):
             residual = max(residual, abs(gap[i]) / xscale[i])
@@ -437,7 +450,7 @@ def _sample(fns, p, x0, mode0, kinks, grid, pi, pf, xscale, harm, integ, ext, si
     x = x0.copy()
     mode = mode0.copy()
     empty = np.zeros(0, dtype=np.int64)
-    phi = np.eye(n)
+    phi = identity(n)
     integrate(rhs, jac, signals, switches, transition, p, x, mode, 0.0, stops, ci, cf, rtol * xscale, empty, empty,
               empty, rtol * sig_scale, sw_kind, 1e-3 * rtol * sw_scale, np.zeros(1), np.zeros((1, 4)), phi, grid,
               grid_x, grid_mode, grid_sig, info, counters)
@@ -461,6 +474,7 @@ class _Lazy:
         Radau when ``stiff``."""
         if not self.ready:
             start_background_compile()
+            kernels.addresses()
             with COMPILE_LOCK:
                 if not self.ready:
                     compile_for(self.dispatcher, self.signature)
@@ -473,6 +487,7 @@ _INTEGRATORS: dict[bool, tuple[int, int]] = {}
 
 def function_addresses(kernels, stiff: bool) -> np.ndarray:
     """The ``fns`` array of the entry points: the integrator's addresses, then the kernels'."""
+    own = kernels.addresses()  # first: on a cold cache they compile while the child compiles the integrator
     if stiff not in _INTEGRATORS:
         from semidamp.models.kernels import function_addresses as addresses
         from semidamp.solvers.integrator import INTEGRATE_SIGNATURE
@@ -483,7 +498,7 @@ def function_addresses(kernels, stiff: bool) -> np.ndarray:
             _INTEGRATORS[stiff] = addresses(compiled_integrate_radau(), INTEGRATE_SIGNATURE)
         else:
             _INTEGRATORS[stiff] = addresses(compiled_integrate(), INTEGRATE_SIGNATURE)
-    return np.concatenate((np.array(_INTEGRATORS[stiff], dtype=np.int64), kernels.addresses()))
+    return np.concatenate((np.array(_INTEGRATORS[stiff], dtype=np.int64), own))
 
 
 #: The periodic orbit of one model by a run-in and Newton shooting on one window (see
