@@ -125,3 +125,124 @@ def test_single_harmonic_rejects_an_unknown_phase_convention_and_a_huge_order():
         SingleHarmonicActivity(3, 0.25, 0.5, "paper")
     with pytest.raises(InputError, match="must be <= 64"):
         SingleHarmonicActivity(2**63 - 1, 0.25)
+
+
+FAMILIES = [
+    TABLE1,
+    MultiharmonicActivity((0.3, 0.0, -0.1), (0.1, -0.25)),
+    SingleHarmonicActivity(3, 0.4, 1.1),
+    SingleHarmonicActivity(2, -0.3, -0.7, "shift"),
+    SaturatedActivity(SingleHarmonicActivity(2, 0.9, 0.3), 0.3, 1.6),
+]
+
+
+@pytest.mark.parametrize("activity", FAMILIES, ids=lambda a: type(a).__name__)
+def test_every_activity_is_2pi_periodic_outside_one_turn(activity):
+    psi = np.linspace(0.01, 2 * np.pi - 0.01, 97)
+    for turns in (-3, -1, 1, 2, 7):
+        np.testing.assert_allclose(activity.value(psi + turns * 2 * np.pi), activity.value(psi), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(activity.slope(psi + turns * 2 * np.pi), activity.slope(psi), rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("activity", FAMILIES, ids=lambda a: type(a).__name__)
+def test_every_activity_slope_is_its_derivative_relatively(activity):
+    psi = np.linspace(0.013, 2 * np.pi - 0.013, 401)
+    # stay off the kinks, where the one-sided slopes differ
+    kinks = activity.kinks()
+    if kinks.size:
+        psi = psi[np.min(np.abs(psi[:, None] - kinks[None, :]), axis=1) > 1e-4]
+    fd = fd_slope(activity, psi, h=1e-7)
+    exact = activity.slope(psi)
+    np.testing.assert_allclose(exact, fd, rtol=1e-6, atol=1e-7 * np.max(np.abs(exact)))
+    assert np.max(np.abs(exact)) > 0.1  # the comparison is not of zeros
+
+
+@pytest.mark.parametrize("activity", FAMILIES, ids=lambda a: type(a).__name__)
+def test_every_activity_reports_both_extremes_where_they_are(activity):
+    (psi_lo, lo), (psi_hi, hi) = activity.extremes()
+    dense = np.linspace(0.0, 2 * np.pi, 400_001)
+    values = activity.value(dense)
+    assert lo == pytest.approx(values.min(), abs=1e-9) and hi == pytest.approx(values.max(), abs=1e-9)
+    assert 0.0 <= psi_lo < 2 * np.pi and 0.0 <= psi_hi < 2 * np.pi
+    assert activity.value(psi_lo) == pytest.approx(lo, abs=1e-9)
+    assert activity.value(psi_hi) == pytest.approx(hi, abs=1e-9)
+
+
+def test_a_negative_amplitude_swaps_the_extremes_of_a_harmonic():
+    a = SingleHarmonicActivity(2, -0.3, 0.0)
+    (psi_lo, lo), (psi_hi, hi) = a.extremes()
+    assert (lo, hi) == (0.7, 1.3)
+    assert psi_lo == pytest.approx(0.0, abs=1e-15)  # cos(2 psi) = +1 times -0.3
+    assert psi_hi == pytest.approx(np.pi / 2, abs=1e-15)
+
+
+def test_the_extremes_of_a_harmonic_wrap_into_one_turn():
+    # eq30 offset phi/k = 3 rad: the minimum at (pi - 3)/1 = 0.14; the maximum at -3 + 2 pi
+    (psi_lo, _), (psi_hi, _) = SingleHarmonicActivity(1, 0.5, 3.0).extremes()
+    assert psi_lo == pytest.approx(np.pi - 3.0, abs=1e-15)
+    assert psi_hi == pytest.approx(2 * np.pi - 3.0, abs=1e-15)
+
+
+def test_the_maximum_of_a_piecewise_activity_is_its_highest_control_point():
+    a = PiecewiseCubicActivity.from_degrees([0, 90, 200, 360], [0.1, 0.4, -0.2, 0.1])
+    (psi_lo, lo), (psi_hi, hi) = a.extremes()
+    assert (np.degrees(psi_lo), lo) == (pytest.approx(200.0), pytest.approx(0.8))
+    assert (np.degrees(psi_hi), hi) == (pytest.approx(90.0), pytest.approx(1.4))
+
+
+def test_control_points_must_end_at_360_deg():
+    with pytest.raises(InputError, match="end at 360 deg, got 0 ... 359 deg"):
+        PiecewiseCubicActivity.from_degrees([0, 180, 359], [0, 0.1, 0])
+    with pytest.raises(InputError, match="start at 0"):
+        PiecewiseCubicActivity.from_degrees([1, 180, 360], [0, 0.1, 0])
+
+
+def test_saturation_clips_above_and_below_with_kinks_where_the_clip_starts():
+    inner = SingleHarmonicActivity(1, 0.5, 0.0)  # 1 + 0.5 cos psi in [0.5, 1.5]
+    a = SaturatedActivity(inner, 0.75, 1.25)
+    assert a.value(0.0) == 1.25 and a.value(np.pi) == 0.75
+    assert a.slope(0.0) == 0.0 and a.slope(np.pi) == 0.0
+    assert a.slope(np.pi / 2) == pytest.approx(-0.5)
+    # 1 + 0.5 cos psi = 1.25 at psi = pi/3, 5 pi/3; = 0.75 at 2 pi/3, 4 pi/3
+    expected = np.array([1, 2, 4, 5]) * np.pi / 3
+    np.testing.assert_allclose(a.kinks(), expected, rtol=0, atol=1e-12)
+    assert a.extremes() == ((pytest.approx(np.pi), 0.75), (pytest.approx(0.0), 1.25))
+
+
+def test_the_kinks_of_a_piecewise_activity_are_its_interior_control_points():
+    np.testing.assert_allclose(np.degrees(TABLE1.kinks()), [45, 75, 105, 135])
+
+
+@pytest.mark.parametrize("order", [0, -1, 2.0, True])
+def test_a_harmonic_order_must_be_a_positive_integer(order):
+    with pytest.raises(InputError, match="activity.order must be an integer >= 1"):
+        SingleHarmonicActivity(order, 0.2)
+
+
+@pytest.mark.parametrize("lower, upper", [(0.5, 0.5), (0.6, 0.5)])
+def test_saturation_bounds_must_be_ordered(lower, upper):
+    with pytest.raises(InputError, match="activity.minimum"):
+        SaturatedActivity(SingleHarmonicActivity(1, 0.5), lower, upper)
+
+
+def test_a_multiharmonic_activity_pads_and_forms_agree():
+    a = MultiharmonicActivity((0.2,), (0.0, 0.1))
+    assert a.cos == (0.2, 0.0) and a.sin == (0.0, 0.1)
+    b = MultiharmonicActivity.from_absolute(0.002, [0.0004], [0.0, 0.0002])
+    assert b.reference == 0.002
+    np.testing.assert_allclose(b.value(PSI), a.value(PSI), rtol=1e-15)
+    c = MultiharmonicActivity.from_amplitude_phase([0.2, 0.1], [0.0, np.pi / 2])
+    np.testing.assert_allclose(c.value(PSI), a.value(PSI), rtol=0, atol=1e-15)
+    with pytest.raises(InputError, match="nonzero"):
+        MultiharmonicActivity.from_absolute(0.0, [0.1], [])
+    with pytest.raises(InputError, match="at least one"):
+        MultiharmonicActivity((), ())
+    with pytest.raises(InputError, match="equal length"):
+        MultiharmonicActivity.from_amplitude_phase([0.1, 0.2], [0.0])
+
+
+def test_a_constant_activity_is_constant():
+    a = ConstantActivity(0.8)
+    assert a.is_constant and not TABLE1.is_constant
+    assert np.all(a.value(PSI) == 0.8) and np.all(a.slope(PSI) == 0.0)
+    assert a.extremes() == ((0.0, 0.8), (0.0, 0.8))

@@ -61,3 +61,120 @@ def test_perturbation_raises_the_work_per_cycle(paper_results):
     nominal = paper_results["table2-passive"]["shooting"].work_per_cycle
     perturbed = paper_results["table1-perturbed"]["shooting"].work_per_cycle
     assert perturbed > nominal
+
+
+# ---------------------------------------------------------------- a synthetic solution
+# A stand-in with known closed forms: y_P = A sin psi, F_D = c v + F1 cos(psi + shift),
+# so every field of the summary has an exact value to compare with.
+AMPLITUDE, OMEGA, DAMPING, F1, SHIFT, EPS = 0.01, 2 * np.pi * 3.0, 1.0e4, 500.0, 0.1, 1e-3
+
+
+class _Report:
+    rtol = 1e-6
+
+    def to_dict(self):
+        return {"method": "synthetic"}
+
+
+class _Model:
+    angular_frequency = OMEGA
+
+    def energy_terms(self, out):
+        return {"dissipated": out["force"] * out["velocity"] * 0.75, "stored": out["force"] * out["velocity"] * 0.25}
+
+
+class _Solution:
+    model = _Model()
+    report = _Report()
+
+    def breakpoints(self):
+        return np.linspace(0.0, 2 * np.pi, 65)
+
+    def outputs(self, psi):
+        psi = np.asarray(psi, dtype=float)
+        v = AMPLITUDE * OMEGA * np.cos(psi)
+        force = DAMPING * v + F1 * np.cos(psi + SHIFT)
+        return {"force": force, "velocity": v, "flow_piston": np.sin(psi),
+                "flow_compressibility": 0.5 * np.sin(psi), "flow_valve": 0.5 * np.sin(psi) - EPS * np.cos(3 * psi),
+                "relief_open": (psi % (2 * np.pi) < np.pi).astype(float)}
+
+
+@pytest.fixture
+def synthetic():
+    return sd.Analysis(_Solution(), orders=3)
+
+
+def test_harmonics_of_a_trigonometric_force_are_exact(synthetic):
+    h = synthetic.harmonics
+    c1 = DAMPING * AMPLITUDE * OMEGA + F1 * np.cos(SHIFT)
+    np.testing.assert_allclose(h.cos, [0.0, c1, 0.0, 0.0], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(h.sin, [0.0, -F1 * np.sin(SHIFT), 0.0, 0.0], rtol=0, atol=1e-9)
+
+
+def test_extremes_and_their_azimuths_wrap_into_one_turn(synthetic):
+    # F = R cos(psi + delta): maximum at -delta (wrapped to 2 pi - delta), minimum at pi - delta
+    c, s = DAMPING * AMPLITUDE * OMEGA + F1 * np.cos(SHIFT), F1 * np.sin(SHIFT)
+    r, delta = np.hypot(c, s), np.arctan2(s, c)
+    summary = synthetic.summary()
+    assert summary.max_force == pytest.approx(r, rel=1e-12)
+    assert summary.min_force == pytest.approx(-r, rel=1e-12)
+    assert summary.peak_force == pytest.approx(r, rel=1e-12)
+    assert summary.azimuth_max_deg == pytest.approx(360.0 - np.degrees(delta), abs=1e-5)
+    assert summary.azimuth_min_deg == pytest.approx(180.0 - np.degrees(delta), abs=1e-5)
+
+
+def test_work_per_cycle_and_the_energy_identity_of_a_linear_damper(synthetic):
+    # W = int F (v / omega) dpsi: the viscous part gives pi c omega A^2 and
+    # int F1 cos(psi + shift) A cos psi dpsi = pi F1 A cos(shift)
+    expected = np.pi * DAMPING * OMEGA * AMPLITUDE**2 + np.pi * F1 * AMPLITUDE * np.cos(SHIFT)
+    assert synthetic.work_per_cycle == pytest.approx(expected, rel=1e-12)
+    energy = synthetic.energy
+    assert energy["valve"] == pytest.approx(0.75 * expected, rel=1e-12)
+    assert energy["stored"] == pytest.approx(0.25 * expected, rel=1e-12)
+    assert energy["relative_residual"] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_the_flow_balance_residual_is_the_relative_rms_of_the_gap(synthetic):
+    # gap = EPS cos 3 psi against Q_P = sin psi: the ratio of RMS values is EPS exactly
+    assert synthetic.flow_balance_residual == pytest.approx(EPS, rel=1e-12)
+
+
+def test_an_indicator_output_gives_the_fraction_of_the_cycle():
+    from semidamp.analysis import CycleQuadrature, fraction_of
+
+    assert fraction_of(CycleQuadrature(_Solution()), "relief_open") == pytest.approx(0.5, rel=1e-12)
+
+
+def test_the_summary_dictionary_carries_every_field(synthetic):
+    summary = synthetic.summary()
+    d = summary.to_dict()
+    for key in ("peak_force", "max_force", "min_force", "azimuth_max_deg", "azimuth_min_deg", "work_per_cycle",
+                "flow_balance_residual", "chamber_pressure_min", "chamber_pressure_max", "relief_open_fraction",
+                "actuator_saturated_fraction"):
+        assert d[key] == getattr(summary, key), key
+    assert d["energy"] == summary.energy and d["energy"] is not summary.energy
+    assert d["harmonics"] == summary.harmonics.to_list()
+    assert d["harmonics"][1]["amplitude"] == pytest.approx(summary.harmonics.amplitude[1])
+    assert d["solver"] == {"method": "synthetic"}
+    # a synthetic model without parts reports none of their fields
+    assert d["relief_open_fraction"] is None and d["chamber_pressure_min"] is None
+
+
+def test_the_zero_level_is_tied_to_the_tolerance_and_the_peak(synthetic):
+    summary = synthetic.summary()
+    assert summary.zero_level == pytest.approx(100 * 1e-6 * summary.peak_force, rel=1e-15)
+
+
+def test_the_energy_balance_of_terms():
+    from semidamp.analysis import energy_balance
+
+    e = energy_balance(10.0, {"valve": 6.0, "relief": 3.0, "stored": 0.5})
+    assert e["dissipated"] == 9.0 and e["stored"] == 0.5 and e["relief"] == 3.0
+    assert e["relative_residual"] == pytest.approx(0.05, rel=1e-15)
+    assert energy_balance(2.0, {}) == {"work_per_cycle": 2.0}
+
+
+def test_loop_area_is_signed_by_the_direction():
+    t = np.linspace(0, 2 * np.pi, 4001)[:-1]
+    assert loop_area(np.cos(t), 3 * np.sin(t)) == pytest.approx(3 * np.pi, rel=1e-5)
+    assert loop_area(np.cos(t), -3 * np.sin(t)) == pytest.approx(-3 * np.pi, rel=1e-5)

@@ -56,3 +56,95 @@ def test_sampled_record_header_is_checked(tmp_path):
     _write(path, "angle,y", [(0, 0.0)] * 5)
     with pytest.raises(InputError, match="azimuth_deg,displacement_m"):
         SampledMotion.from_csv(path, frequency=3.0)
+
+
+MOTIONS = [
+    HarmonicMotion(0.008, 2.5),
+    MultiharmonicMotion(4.0, cos=(0.0, 0.002), sin=(0.01, 0.0, 0.001), mean=0.001),
+    SampledMotion.from_samples(np.arange(0, 360, 10.0), 0.01 * np.sin(np.radians(np.arange(0, 360, 10.0))) ** 3, 3.0),
+]
+
+
+@pytest.mark.parametrize("motion", MOTIONS, ids=lambda m: type(m).__name__)
+def test_every_rate_is_the_derivative_of_its_displacement_relatively(motion):
+    psi = np.linspace(0.05, 2 * np.pi - 0.05, 301)
+    h = 1e-6
+    fd = (motion.displacement(psi + h) - motion.displacement(psi - h)) / (2 * h)
+    scale = np.max(np.abs(fd))
+    np.testing.assert_allclose(motion.rate(psi), fd, rtol=0, atol=1e-7 * scale)
+    np.testing.assert_allclose(motion.velocity(psi), 2 * np.pi * motion.frequency * motion.rate(psi), rtol=1e-15)
+    assert motion.angular_frequency == 2 * np.pi * motion.frequency
+
+
+@pytest.mark.parametrize("motion", MOTIONS, ids=lambda m: type(m).__name__)
+def test_every_motion_is_periodic_and_its_stroke_is_its_range(motion):
+    psi = np.linspace(0.0, 2 * np.pi, 200_001)
+    y = motion.displacement(psi)
+    for turns in (-2, 1, 3):
+        np.testing.assert_allclose(motion.displacement(psi[::997] + turns * 2 * np.pi), y[::997], rtol=0,
+                                   atol=1e-12 * np.ptp(y))
+    low, high = motion.stroke()
+    assert low == pytest.approx(y.min(), abs=1e-6 * np.ptp(y))
+    assert high == pytest.approx(y.max(), abs=1e-6 * np.ptp(y))
+
+
+def test_a_sampled_motion_has_kinks_at_its_knots_and_reads_a_closed_record():
+    deg = np.arange(0, 361, 30.0)
+    m = SampledMotion.from_samples(deg, 0.01 * np.cos(np.radians(deg)), 3.0)  # 360 repeats 0
+    np.testing.assert_allclose(np.degrees(m.kinks()), deg[:-1], atol=1e-12)
+    assert m.displacement(0.0) == pytest.approx(0.01, rel=1e-14)
+
+
+def test_a_closed_time_record_takes_its_span_as_the_period(tmp_path):
+    t = np.linspace(0.0, 0.5, 101)  # 2 Hz, last sample repeats the first
+    path = tmp_path / "closed.csv"
+    _write(path, "time_s,displacement_m", zip(t, 0.003 * np.sin(2 * np.pi * 2.0 * t) + 0.001, strict=True))
+    m = SampledMotion.from_csv(path, frequency=2.0)
+    assert m.frequency == pytest.approx(2.0, rel=1e-12)
+    assert m.displacement(np.pi / 2) == pytest.approx(0.004, rel=1e-6)
+
+
+@pytest.mark.parametrize(
+    "make, message",
+    [
+        (lambda: HarmonicMotion(0.0, 3.0), r"excitation.amplitude .*m"),
+        (lambda: HarmonicMotion(0.01, -3.0), r"excitation.frequency .*Hz"),
+        (lambda: MultiharmonicMotion(3.0, cos=(0.0,), sin=(0.0,)), "nonzero excitation.cos"),
+        (lambda: MultiharmonicMotion(3.0, cos=(float("inf"),)), r"excitation.cos\[0\]"),
+        (lambda: MultiharmonicMotion(3.0, sin=(0.01,), mean=float("nan")), "excitation.mean"),
+        (lambda: MultiharmonicMotion(0.0, sin=(0.01,)), "excitation.frequency"),
+        (lambda: SampledMotion.from_samples([0, 90, 180], [0, 1, 0], 3.0), "at least 4"),
+        (lambda: SampledMotion.from_samples([0, 90, 90, 180], [0, 1, 0, 1], 3.0), "strictly increasing"),
+        (lambda: SampledMotion.from_samples([0, 90, 180, 370], [0, 1, 0, 1], 3.0), r"within \[0, 360\]"),
+        (lambda: SampledMotion.from_samples([-5, 90, 180, 270], [0, 1, 0, 1], 3.0), r"within \[0, 360\]"),
+        (lambda: SampledMotion.from_samples([0, 90, 180, 270], [0, 1, float("nan"), 1], 3.0), "finite"),
+        (lambda: SampledMotion.from_samples([0, 90, 180, 270], [0, 1, 0, 1], 0.0), "excitation.frequency"),
+    ],
+)
+def test_bad_motions_are_refused_with_their_key(make, message):
+    with pytest.raises(InputError, match=message):
+        make()
+
+
+@pytest.mark.parametrize(
+    "content, frequency, message",
+    [
+        (b"", 3.0, "is empty"),
+        (b"azimuth_deg,displacement_m\n0,0\n90,1\n", 3.0, "at least 4 data rows"),
+        (b"azimuth_deg,displacement_m\n0,0\n90,x\n180,0\n270,1\n", 3.0, "could not convert"),
+        (b"azimuth_deg,displacement_m\n0,0\n90,1\n180,0\n270,-1\n", None, "give excitation.frequency"),
+        (b"time_s,displacement_m\n0,0\n0.1,1\n0.1,0\n0.3,-1\n", None, "strictly increasing"),
+        (b"time_s,displacement_m\n0,0\n0.1,1\n0.2,0\n0.3,-1\n", 3.0, r"disagrees with the record's period 0.4 s"),
+        (b"azimuth_deg,displacement_m\n0,0\n90,\xff\xfe\n", 3.0, "not UTF-8"),
+    ],
+)
+def test_bad_records_are_refused_with_a_reason(tmp_path, content, frequency, message):
+    path = tmp_path / "record.csv"
+    path.write_bytes(content)
+    with pytest.raises(InputError, match=message):
+        SampledMotion.from_csv(path, frequency=frequency)
+
+
+def test_a_missing_record_is_an_input_error(tmp_path):
+    with pytest.raises(InputError, match="cannot read excitation file"):
+        SampledMotion.from_csv(tmp_path / "absent.csv", frequency=3.0)

@@ -180,3 +180,113 @@ def test_a_reynolds_orifice_modulates_its_diameter_and_a_reynolds_slot_its_openi
     slot = sd.load_case({"valve": {"transition": "reynolds"}})
     assert orifice.valve.parameter == "diameter" and slot.valve.parameter == "opening"
     assert sd.solve(orifice).peak_force > 0
+
+
+EVERY_RESTRICTOR = [
+    SlotValve(),
+    SlotValve(laminar=True),
+    CircularOrifice(),
+    CircularOrifice(laminar=True),
+    LaminarTurbulent(2e9, 1e13),
+    PolynomialLaw(2e9, 1.0),
+    PolynomialLaw(5e12, 2.0),
+    PolynomialLaw(1e10, 1.5),
+    Pseudosection([0.0, 0.5, 1.0, 2.0], [0.0, 1e-7, 3e-7, 5e-7], control=1.3),
+    RationalPolynomialLaw((1e9, 4e12, 1e14), (1.0, 2.0, 2.5)),
+    series(SlotValve(), CircularOrifice(), LaminarTurbulent(1e8, 1e12)),
+    parallel(SlotValve(), CircularOrifice()),
+    parallel(SlotValve(), ReliefValve(2e-5, 4e6, 8e6)),
+    ReynoldsOrifice(0.0035),
+    ReynoldsOrifice(0.0019, width=0.005),
+]
+
+
+@pytest.mark.parametrize("restrictor", EVERY_RESTRICTOR, ids=lambda r: type(r).__name__)
+def test_every_flow_derivative_is_the_slope_of_its_flow_to_1e_7(restrictor):
+    # Relative comparison with no absolute floor: the slopes are 1e-13..1e-9 m^3/(s Pa),
+    # far below any default atol, and a doubled or halved derivative must fail.
+    dp = np.array([-7e6, -2e5, -3e3, 3e3, 2e5, 5e6, 6.5e6])
+    h = 1e-5 * np.abs(dp)
+    fd = (restrictor.flow(dp + h) - restrictor.flow(dp - h)) / (2 * h)
+    np.testing.assert_allclose(restrictor.flow_derivative(dp), fd, rtol=1e-7, atol=0)
+
+
+@pytest.mark.parametrize(
+    "restrictor", [r for r in EVERY_RESTRICTOR if r.has_pressure_drop], ids=lambda r: type(r).__name__
+)
+def test_every_pressure_drop_derivative_is_the_slope_of_its_pressure_drop_to_1e_7(restrictor):
+    q = np.array([-1e-3, -2e-5, -4e-7, 4e-7, 2e-5, 5e-4, 2e-3])
+    h = 1e-5 * np.abs(q)
+    fd = (restrictor.pressure_drop(q + h) - restrictor.pressure_drop(q - h)) / (2 * h)
+    np.testing.assert_allclose(restrictor.pressure_drop_derivative(q), fd, rtol=1e-7, atol=0)
+    # and the two slopes are reciprocal along the law
+    np.testing.assert_allclose(
+        restrictor.pressure_drop_derivative(q) * restrictor.flow_derivative(restrictor.pressure_drop(q)),
+        1.0, rtol=1e-9,
+    )
+
+
+def test_the_friction_law_has_a_zero_pressure_drop_slope_and_no_flow_slope():
+    law = PolynomialLaw(3e6, 0.0)
+    assert np.array_equal(law.pressure_drop_derivative([-1e-3, 2e-4]), [0.0, 0.0])
+    with pytest.raises(InputError, match="friction"):
+        law.flow_derivative(1e5)
+
+
+def test_the_linear_law_has_the_constant_slopes_of_a_laminar_resistance():
+    law = PolynomialLaw(2e9, 1.0)
+    assert np.all(law.flow_derivative([-3e6, 0.0, 1e5]) == 1.0 / 2e9)
+    assert np.all(law.pressure_drop_derivative([-1e-3, 0.0, 4e-4]) == 2e9)
+
+
+@pytest.mark.parametrize(
+    "make, key",
+    [
+        (lambda: Pseudosection([0.0, 1.0], [0.0, -1e-7]), "pseudosection_table"),
+        (lambda: Pseudosection([0.0, 1.0], [0.0, float("nan")]), "pseudosection_table"),
+        (lambda: Pseudosection([0.0, 1.0, 2.0], [0.0, 1e-7, 2e-7], control=1.0, u_min=1.0, u_max=1.0), "u_min"),
+        (lambda: Pseudosection([0.0, 1.0, 2.0], [0.0, 1e-7, 2e-7], control=1.0, u_min=-0.5), "u_min"),
+        (lambda: Pseudosection([0.0, 1.0, 2.0], [0.0, 1e-7, 2e-7], control=2.0 + 1e-12), "control"),
+        (lambda: Pseudosection([0.0], [0.0]), "same length"),
+        (lambda: PolynomialLaw(0.0, 2.0), "coefficient"),
+        (lambda: PolynomialLaw(1e9, -1.0), "exponent"),
+        (lambda: RationalPolynomialLaw((0.0, 0.0), (1.0, 2.0)), "coefficients"),
+        (lambda: RationalPolynomialLaw((1e9, 1e12), (0.0, 2.0)), "exponents"),
+    ],
+)
+def test_restrictor_validation_names_the_key(make, key):
+    with pytest.raises(InputError, match=key):
+        make()
+
+
+def test_a_control_exactly_at_a_bound_is_allowed():
+    table = ([0.0, 1.0, 2.0], [0.0, 1e-7, 2e-7])
+    assert Pseudosection(*table, control=2.0).flow(1e6) == pytest.approx(2e-7 * 1e3, rel=1e-12)
+    assert Pseudosection(*table, control=0.5, u_min=0.5).u_min == 0.5
+
+
+def test_a_network_keeps_every_branch_when_a_parameter_changes():
+    net = parallel(SlotValve(), CircularOrifice(diameter=0.002), ReliefValve(2e-5, 4e6, 8e6))
+    assert set(net.parameters) >= {"opening", "diameter"}
+    changed = net.with_parameter("opening", 0.001)
+    expected = (SlotValve(opening=0.001).flow(6e6) + CircularOrifice(diameter=0.002).flow(6e6)
+                + ReliefValve(2e-5, 4e6, 8e6).flow(6e6))
+    assert changed.flow(6e6) == pytest.approx(expected, rel=1e-14)
+    assert changed.parameter("opening") == 0.001
+    assert changed.parameter("diameter") == 0.002
+
+
+@pytest.mark.parametrize(
+    "law, allowed",
+    [(PolynomialLaw(1e20, 3.0), False), (PolynomialLaw(1e15, 2.5), False), (PolynomialLaw(5e12, 2.0), True),
+     (RationalPolynomialLaw((1e9, 1e20), (1.0, 3.0)), True), (RationalPolynomialLaw((1e20,), (3.0,)), False),
+     (parallel(SlotValve(), PolynomialLaw(1e20, 3.0)), False), (series(SlotValve(), CircularOrifice()), True)],
+)
+def test_laws_steeper_than_quadratic_at_zero_are_refused_for_compressible_models(law, allowed):
+    from semidamp.restrictors import require_integrable_at_zero
+
+    if allowed:
+        require_integrable_at_zero(law)
+    else:
+        with pytest.raises(InputError, match="at most quadratic"):
+            require_integrable_at_zero(law)

@@ -213,6 +213,8 @@ def _type_name(kind: Any) -> str:
     if kind == NUMBER:
         return "a number"
     if isinstance(kind, tuple):
+        if int in kind and float in kind:  # an integer is a number: say it once
+            kind = tuple(k for k in kind if k is not int)
         return " or ".join(dict.fromkeys(names.get(k, k.__name__) for k in kind))
     return names.get(kind, kind.__name__)
 

@@ -45,6 +45,15 @@ class DamperGeometry:
         swept = self.piston_area * np.asarray(displacement)
         return self.chamber_volume - swept, self.chamber_volume_2 + swept
 
+    def compression_pressure(self, y_min: float, y_max: float, bulk_modulus: float) -> float:
+        """The pressure difference (Pa) that the stroke [y_min, y_max] (m) makes with the valve
+        shut, A_P (y_max - y_min) / 2 * B0 (1/V01 + 1/V02): no orbit's |dp| exceeds it by much,
+        so it bounds a pressure scale estimated from the quasi-static (valve-only) solution,
+        which is far too large where the chambers are large or the fluid soft."""
+        half_stroke = 0.5 * (y_max - y_min)
+        return float(self.piston_area * half_stroke * bulk_modulus
+                     * (1.0 / self.chamber_volume + 1.0 / self.chamber_volume_2))
+
     def check_stroke(self, y_min: float, y_max: float) -> None:
         """Raise if the stroke [y_min, y_max] (m) would empty either chamber."""
         v1_min = self.chamber_volume - self.piston_area * y_max

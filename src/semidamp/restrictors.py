@@ -695,3 +695,32 @@ def parallel(*restrictors: AbstractRestrictor) -> AbstractRestrictor:
     if not restrictors:
         raise InputError("parallel() needs at least one restrictor.")
     return functools.reduce(Parallel, restrictors)
+
+
+#: The steepest law a compressible model integrates: dp ~ |Q|^alpha near Q = 0 with
+#: alpha <= 2 (the turbulent orifice). Beyond it the flow's slope dQ/d dp grows faster than
+#: 1/sqrt|dp| at dp = 0, the stiffness there is not integrable, and the step size must fall
+#: to zero to cross it.
+MAX_EXPONENT_AT_ZERO = 2.0
+
+
+def require_integrable_at_zero(restrictor: AbstractRestrictor) -> None:
+    """Raise InputError when a law in ``restrictor`` is steeper at dp = 0 than a compressible
+    model can integrate through (see MAX_EXPONENT_AT_ZERO)."""
+    if isinstance(restrictor, _Combination):
+        require_integrable_at_zero(restrictor.first)
+        require_integrable_at_zero(restrictor.second)
+        return
+    if isinstance(restrictor, PolynomialLaw):
+        key, exponent = "valve.exponent", restrictor.exponent
+    elif isinstance(restrictor, RationalPolynomialLaw):
+        key, exponent = "valve.exponents", min(restrictor.exponents)
+    else:
+        return
+    if exponent > MAX_EXPONENT_AT_ZERO:
+        raise InputError(
+            f"{key} = {exponent:g}: with a compressible fluid the law must be at most quadratic near Q = 0 "
+            f"(exponent <= {MAX_EXPONENT_AT_ZERO:g}); steeper, its slope dQ/d dp at dp = 0 makes the state "
+            "equation infinitely stiff there. Use an exponent <= 2 (a rational law may add higher terms to a "
+            "low one), or fluid.compressibility = 0 (the incompressible model takes any exponent > 0)."
+        )

@@ -61,7 +61,10 @@ class ActiveValve:
     def __post_init__(self) -> None:
         if not self.parameter:
             object.__setattr__(self, "parameter", default_active_parameter(self.restrictor))
-        self.restrictor.parameter(self.parameter)  # raises with the valid names
+        try:
+            self.restrictor.parameter(self.parameter)
+        except InputError as exc:  # the same message, with the case key that chose the name
+            raise InputError(f"activity.parameter: {exc}") from None
         self._check_range()
 
     @property

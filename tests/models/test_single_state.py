@@ -116,3 +116,38 @@ def test_model_needs_compressibility():
     case = sd.load_case({"fluid": {"compressibility": 0.0}})
     with pytest.raises(sd.InputError, match="IncompressibleDamper"):
         SingleStateDamper(case.geometry, case.fluid, case.valve, case.excitation)
+
+
+def test_a_wide_valve_tends_to_the_incompressible_damper():
+    # slot ten times Table 2's width: the chambers settle through it ~2500 times per radian,
+    # so the pressure follows the quasi-static law dp = q^-1(A_P v) to about 1/2500
+    stiff = sd.solve({"valve": {"width": 0.05}, "solver": {"rtol": 1e-8}})
+    memoryless = sd.solve({"valve": {"width": 0.05}, "fluid": {"compressibility": 0.0}})
+    assert stiff.summary.peak_force == pytest.approx(memoryless.summary.peak_force, rel=1e-5)
+    assert stiff.summary.work_per_cycle == pytest.approx(memoryless.summary.work_per_cycle, rel=1e-5)
+    assert stiff.summary.peak_force != memoryless.summary.peak_force
+
+
+def test_a_valve_too_wide_to_integrate_says_so():
+    with pytest.raises(sd.ConvergenceError, match="settle through the valve 1e\\+06 times per radian"):
+        sd.solve({"valve": {"width": 1.0}, "solver": {"rtol": 1e-6, "tolerance": 1e-6}})
+
+
+@pytest.mark.parametrize("chambers", ["single-state", "two-chamber"])
+def test_large_chambers_converge_from_a_guess_bounded_by_compression(chambers):
+    # With 1 m^3 chambers the valve barely acts: the pressure is that of compressing the fluid,
+    # A_P Y B0 (1/V01 + 1/V02) = 5.0e4 Pa, a hundredth of the quasi-static 4.7e6 Pa. Newton
+    # from the quasi-static guess needed ~90 one-scale steps; from the bounded one it needs a few.
+    case = {"damper": {"chamber_volume": 1.0, "model": chambers}, "solver": {"rtol": 1e-8, "tolerance": 1e-8}}
+    if chambers == "single-state":
+        model = sd.load_case(case).model()
+        assert model.state_scale()[0] == pytest.approx(0.0035 * 0.01 * 2 / (1.39e-9 * 1.0), rel=1e-12)
+    result = sd.solve(case)
+    assert result.summary.solver.iterations <= 8
+    # the reference: the single-state damper marched (the two-chamber model's mass balance moves
+    # the small W_PC of this nearly inert damper by 3e-5)
+    marched = sd.solve({"damper": {"chamber_volume": 1.0},
+                        "solver": {"method": "marching", "rtol": 1e-8, "tolerance": 1e-7, "max_periods": 400}})
+    same = 2e-5 if chambers == "single-state" else 1e-4
+    assert result.summary.peak_force == pytest.approx(marched.summary.peak_force, rel=same)
+    assert result.summary.work_per_cycle == pytest.approx(marched.summary.work_per_cycle, rel=same)

@@ -24,6 +24,7 @@ from semidamp.models.base import AbstractDamperModel, KernelModel
 from semidamp.models.kernels import EVENT, LAND, CompiledSystem, Kernels
 from semidamp.params import DamperGeometry, Fluid
 from semidamp.parts import Actuator, DynamicRelief, Friction, Replenishment
+from semidamp.restrictors import require_integrable_at_zero
 from semidamp.valve import ActiveValve
 
 CHAMBER_MODELS = ("single-state", "two-chamber")
@@ -64,6 +65,7 @@ class HydraulicDamper(KernelModel, AbstractDamperModel):
             raise InputError("fluid.air_fraction needs absolute chamber pressures: set damper.model = 'two-chamber'.")
         if not two and replenishment is not None:
             raise InputError("[replenishment] check valves need damper.model = 'two-chamber'.")
+        require_integrable_at_zero(valve.restrictor)
         static_relief = packing.relief_of(valve.restrictor)
         if relief is not None and static_relief is not None:
             raise InputError("a dynamic relief valve replaces the static one: give one of them, not both.")
@@ -103,6 +105,8 @@ class HydraulicDamper(KernelModel, AbstractDamperModel):
         psi = np.linspace(0.0, 2.0 * np.pi, 721)
         drop = quasi_static_drop(valve, g, self.excitation, psi)
         dp_scale = float(np.max(np.abs(drop))) if np.any(drop) else 1e6
+        dp_scale = min(dp_scale, g.compression_pressure(*self.excitation.stroke(), float(fl.modulus(g.charge_pressure))
+                                                        if two else fl.bulk_modulus))
         if self.pressure_scale is not None:
             dp_scale = float(self.pressure_scale)
         p0 = g.charge_pressure
@@ -185,7 +189,7 @@ class HydraulicDamper(KernelModel, AbstractDamperModel):
         header[dk.H_OFF_NET] = dk.HEADER + exc.size + act.size
         params = np.concatenate([header, exc, act, net])
         # initial state: the quasi-static pressure difference around the charge pressure
-        dp0 = float(drop[0])
+        dp0 = float(np.clip(drop[0], -dp_scale, dp_scale))  # bounded where compression limits the pressure
         if two:
             half = 0.5 * dp0
             low = fl.min_pressure + 0.05 * (p0 - fl.min_pressure)
@@ -227,6 +231,12 @@ class HydraulicDamper(KernelModel, AbstractDamperModel):
         mass_scale = np.array([header[dk.H_MASS0]]) if n_inv else np.empty(0)
         self._dp_scale = dp_scale
         self._pscale = pscale
+        # the chambers relax through the valve at E/V dQ/d dp (1/tau of the single-state model):
+        # fast for a wide-open valve on small chambers
+        samples = np.linspace(0.0, 2.0 * math.pi, 73)
+        valve_slope = float(np.max(np.abs(valve.flow_derivative(np.full(samples.shape, 0.5 * dp_scale), samples))))
+        modulus = float(fl.modulus(p0)) if two else fl.bulk_modulus
+        relaxation = modulus * (1.0 / g.chamber_volume + 1.0 / g.chamber_volume_2) * valve_slope / omega
         fast = 0.0
         if self.relief is not None:
             fast = max(fast, 2.0 * math.pi * self.relief.natural_frequency / omega)
@@ -245,7 +255,7 @@ class HydraulicDamper(KernelModel, AbstractDamperModel):
             extreme_signals=extremes, switch_kinds=tuple(kinds), switch_scale=switch_scale,
             switch_names=dk.SWITCH_NAMES, n_invariants=n_inv, invariant_scale=mass_scale,
             initial_mode=np.zeros(dk.N_MODES, dtype=np.int64), stops=kinks, run_in_switch=dk.SW_CROSS,
-            has_jacobian=True, stiffness=fast,
+            has_jacobian=True, stiffness=fast, relaxation=relaxation,
         )
 
     def _replenished_charge(self) -> float:

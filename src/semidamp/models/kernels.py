@@ -263,6 +263,10 @@ class CompiledSystem:
     run_in_switch: int = -1
     has_jacobian: bool = False
     stiffness: float = 0.0  # the largest |eigenvalue| per rad expected (fast poppets, actuators)
+    #: how fast (per rad) the chambers settle through the valve: the explicit integrator stays
+    #: the better choice there (measured: at 1e4 Radau takes 2.7x DOP853's evaluations, with the
+    #: reversals of a sqrt law in every period), but past about 1e5 neither follows it
+    relaxation: float = 0.0
 
     def __post_init__(self) -> None:
         n = len(self.state_names)

@@ -19,6 +19,7 @@ from semidamp.excitation import AbstractExcitation
 from semidamp.models.base import AbstractDamperModel
 from semidamp.models.packing import relief_of
 from semidamp.params import DamperGeometry, Fluid
+from semidamp.restrictors import require_integrable_at_zero
 from semidamp.valve import ActiveValve
 
 #: Where d Q_V / d dp is infinite (dp = 0 for a sqrt law) the Jacobian is evaluated at
@@ -51,12 +52,15 @@ class SingleStateDamper(AbstractDamperModel):
             )
         if self.fluid.air_fraction > 0.0:
             raise InputError("fluid.air_fraction needs absolute chamber pressures: set damper.model = 'two-chamber'.")
+        require_integrable_at_zero(self.valve.restrictor)
         self.geometry.check_stroke(*self.excitation.stroke())
         scale = self.pressure_scale
         if scale is None:
             psi = np.linspace(0.0, 2.0 * np.pi, 721)
             if self.valve.restrictor.has_pressure_drop:
                 scale = float(np.max(np.abs(quasi_static_pressure(self.valve, self.geometry, self.excitation, psi))))
+                scale = min(scale, self.geometry.compression_pressure(*self.excitation.stroke(),
+                                                                      self.fluid.bulk_modulus))
             else:
                 scale = 0.0
         object.__setattr__(self, "_scale", scale if scale > 0 else 1e6)
@@ -139,7 +143,9 @@ class SingleStateDamper(AbstractDamperModel):
     def initial_state(self):
         if not self.valve.restrictor.has_pressure_drop:
             return np.zeros(1)
-        return np.atleast_1d(quasi_static_pressure(self.valve, self.geometry, self.excitation, 0.0)).astype(float)
+        guess = quasi_static_pressure(self.valve, self.geometry, self.excitation, 0.0)
+        # bounded by the scale: where compression limits the pressure the quasi-static one is far off
+        return np.atleast_1d(np.clip(guess, -self._scale, self._scale)).astype(float)
 
     def state_scale(self):
         return np.array([self._scale])

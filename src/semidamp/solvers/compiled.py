@@ -27,6 +27,10 @@ TWO_PI = 2.0 * math.pi
 #: relief poppet at 3 Hz has 120 per rad; measured in benchmarks/bench_models.py).
 STIFF_THRESHOLD = 50.0
 
+#: A relaxation rate (per rad, CompiledSystem.relaxation) past which a step failure is explained
+#: by it: measured, DOP853 follows a Table 2 damper up to about 4e4 (a slot forty times wider, 0.2 m).
+EXTREME_RELAXATION = 5e4
+
 STATUS_MESSAGES = {
     it.STEP_TOO_SMALL: "the step size fell below 1e-14 rad: the solution has a feature the integrator cannot "
                        "resolve. Check the inputs, or loosen solver.rtol.",
@@ -155,6 +159,12 @@ class CompiledShooting(AbstractPeriodicSolver):
         elif status in STATUS_MESSAGES:
             message = "the compiled integrator failed: " + STATUS_MESSAGES[status].format(
                 max_steps=self.max_steps, max_events=self.max_events)
+            relaxation = model.compiled().relaxation
+            if status == it.TOO_MANY_STEPS and relaxation > EXTREME_RELAXATION:
+                message += (f" Here the chambers settle through the valve {relaxation:.2g} times per radian of the "
+                            "cycle, faster than an integrator follows through the valve's reversals: a valve this "
+                            "wide for these chambers leaves almost no damping force (check valve.width, "
+                            "valve.opening, valve.diameter against damper.chamber_volume).")
         else:
             message = (f"not converged after {outcome.iterations} Newton iterations: periodicity residual "
                        f"{outcome.residual:.2e} > solver.tolerance = {self.tolerance:.1e}. Raise "
