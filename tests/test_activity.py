@@ -246,3 +246,59 @@ def test_a_constant_activity_is_constant():
     assert a.is_constant and not TABLE1.is_constant
     assert np.all(a.value(PSI) == 0.8) and np.all(a.slope(PSI) == 0.0)
     assert a.extremes() == ((0.0, 0.8), (0.0, 0.8))
+
+
+@pytest.mark.parametrize(
+    ("azimuth", "values", "message"),
+    [
+        ([0, 360], [0], "activity.azimuth_deg and activity.perturbation must be lists of equal length >= 2, "
+                        "got 2 and 1 values."),
+        ([0], [0], "activity.azimuth_deg and activity.perturbation must be lists of equal length >= 2, "
+                   "got 1 and 1 values."),
+        ([0, float("nan"), 360], [0, 0, 0], "activity.azimuth_deg and activity.perturbation must be finite numbers."),
+        ([0, 90, 360], [0, float("inf"), 0], "activity.azimuth_deg and activity.perturbation must be finite numbers."),
+        ([0, 200, 100, 360], [0, 0, 0, 0], "activity.azimuth_deg must be strictly increasing: 200 deg is followed "
+                                           "by 100 deg."),
+        ([0, 90, 360], [0.1, 0, 0.2], "activity.perturbation must be periodic: the first value 0.1 and the last "
+                                      "value 0.2 (at 0 and 360 deg) must be equal."),
+    ],
+)
+def test_control_points_are_checked_with_exact_messages(azimuth, values, message):
+    with pytest.raises(InputError) as error:
+        PiecewiseCubicActivity.from_degrees(azimuth, values)
+    assert str(error.value) == message
+
+
+def test_control_points_at_0_and_360_are_pinned_exactly():
+    a = PiecewiseCubicActivity.from_degrees([1e-14, 180, 360 - 1e-11], [0.2, -0.1, 0.2])
+    assert a.azimuth[0] == 0.0 and a.azimuth[-1] == 2 * np.pi
+    assert a.value(0.0) == pytest.approx(1.2, abs=1e-15) and a.value(np.pi) == pytest.approx(0.9, abs=1e-15)
+
+
+@pytest.mark.parametrize(
+    ("make", "message"),
+    [
+        (lambda: SingleHarmonicActivity(2, float("nan")), "activity.amplitude must be finite"),
+        (lambda: SingleHarmonicActivity(2, 0.2, float("inf")), r"activity.phase_deg must be finite \(in rad\)"),
+        (lambda: MultiharmonicActivity((float("nan"),)), r"activity.cos\[0\] must be finite"),
+        (lambda: MultiharmonicActivity((0.1,), (0.0, float("inf"))), r"activity.sin\[1\] must be finite"),
+        (lambda: MultiharmonicActivity.from_absolute(float("nan"), [0.1], []), "activity.mean must be finite"),
+        (lambda: SaturatedActivity(SingleHarmonicActivity(1, 0.5), float("nan")), "activity.minimum must be finite"),
+        (lambda: SaturatedActivity(SingleHarmonicActivity(1, 0.5), 1.2, 1.1),
+         r"^activity.minimum = 1.2 must be below activity.maximum = 1.1.$"),
+    ],
+)
+def test_activity_numbers_are_checked_by_key(make, message):
+    with pytest.raises(InputError, match=message):
+        make()
+
+
+def test_a_saturated_activity_keeps_the_inner_reference_and_kinks():
+    inner = MultiharmonicActivity.from_absolute(0.002, [0.0012], [])
+    a = SaturatedActivity(inner, 0.5)
+    assert a.reference == 0.002
+    # 1 + 0.6 cos psi = 0.5 at cos psi = -5/6: the clip starts and ends there; no upper bound
+    expected = np.sort([np.arccos(-5 / 6), 2 * np.pi - np.arccos(-5 / 6)])
+    np.testing.assert_allclose(a.kinks(), expected, rtol=0, atol=1e-12)
+    piecewise = SaturatedActivity(TABLE1, 0.5)
+    assert set(np.round(np.degrees(TABLE1.kinks()), 9)) <= set(np.round(np.degrees(piecewise.kinks()), 9))

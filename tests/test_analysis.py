@@ -178,3 +178,54 @@ def test_loop_area_is_signed_by_the_direction():
     t = np.linspace(0, 2 * np.pi, 4001)[:-1]
     assert loop_area(np.cos(t), 3 * np.sin(t)) == pytest.approx(3 * np.pi, rel=1e-5)
     assert loop_area(np.cos(t), -3 * np.sin(t)) == pytest.approx(-3 * np.pi, rel=1e-5)
+
+
+def test_the_compiled_summary_maps_every_signal_to_its_field():
+    from types import SimpleNamespace
+
+    from semidamp.analysis import Harmonics, SignalSummary, damper_summary
+
+    force = Harmonics(np.arange(2), np.array([1.0, 2.0]), np.array([0.0, 3.0]))
+    integrals = {"power_work": 10.0, "power_valve": 6.0, "power_relief": 2.0, "power_leakage": 0.5,
+                 "power_check": 0.25, "power_friction": 0.75, "power_stored": 0.5, "relief_open": np.pi,
+                 "actuator_saturated": np.pi / 2}
+    extremes = {"force": (1.0, -900.0, 4.0, 1200.0), "pressure_1": (0.0, 2e6, 1.0, 4e6),
+                "pressure_2": (0.0, 1.5e6, 1.0, 4.5e6)}
+    signals = SignalSummary({"force": force}, integrals, extremes, _Report())
+    model = SimpleNamespace(two_chamber=True, relief=object(), actuator=object())
+    s = damper_summary(signals, model)
+    assert (s.peak_force, s.max_force, s.min_force) == (1200.0, 1200.0, -900.0)
+    assert s.azimuth_max_deg == pytest.approx(np.degrees(4.0)) and s.azimuth_min_deg == pytest.approx(np.degrees(1.0))
+    assert s.work_per_cycle == 10.0 and s.harmonics is force
+    assert s.energy == {"dissipated": 9.5, "stored": 0.5, "valve": 6.0, "relief": 2.0, "leakage": 0.5,
+                        "check_valves": 0.25, "friction": 0.75, "work_per_cycle": 10.0, "relative_residual": 0.0}
+    assert (s.chamber_pressure_min, s.chamber_pressure_max) == (1.5e6, 4.5e6)
+    assert s.relief_open_fraction == pytest.approx(0.5) and s.actuator_saturated_fraction == pytest.approx(0.25)
+    assert s.flow_balance_residual is None
+    plain = damper_summary(SignalSummary({"force": force}, {"power_work": 4.0, "power_valve": 4.0}, extremes,
+                                         _Report()), SimpleNamespace())
+    assert plain.peak_force == 1200.0 and plain.energy["relative_residual"] == 0.0
+    assert plain.chamber_pressure_min is None and plain.relief_open_fraction is None
+    assert plain.actuator_saturated_fraction is None
+
+
+def test_signal_summaries_unpack_the_quadrature_blocks():
+    from types import SimpleNamespace
+
+    from semidamp.analysis import SignalSummary
+
+    system = SimpleNamespace(signal_names=("force", "power", "pressure"), harmonic_signals=(0,),
+                             integral_signals=(1,), extreme_signals=(2,))
+    # integrated orders 0..2: cos block [2 pi F0, pi C1, pi C2], then the sin block
+    quad = np.array([2 * np.pi * 5.0, np.pi * 3.0, np.pi * 1.0, 7.0, np.pi * 4.0, np.pi * 2.0, 42.0])
+    s = SignalSummary.from_quadratures(system, quad, np.array([[0.5, -1.0, 2.5, 9.0]]), 2, 1, _Report())
+    h = s.harmonics["force"]
+    np.testing.assert_allclose(h.cos, [5.0, 3.0]) and np.testing.assert_allclose(h.sin, [0.0, 4.0])
+    assert list(h.order) == [0, 1]
+    assert s.integrals == {"power": 42.0}
+    assert s.extremes == {"pressure": (0.5, -1.0, 2.5, 9.0)}
+    d = s.to_dict()
+    assert d["extremes"]["pressure"] == {"psi_min": 0.5, "min": -1.0, "psi_max": 2.5, "max": 9.0}
+    assert d["harmonics"]["force"][1] == {"order": 1, "cos": 3.0, "sin": 4.0, "amplitude": 5.0,
+                                          "phase_deg": pytest.approx(np.degrees(np.arctan2(4, 3)))}
+    assert d["integrals"] == {"power": 42.0} and d["solver"] == {"method": "synthetic"}

@@ -148,3 +148,52 @@ def test_bad_records_are_refused_with_a_reason(tmp_path, content, frequency, mes
 def test_a_missing_record_is_an_input_error(tmp_path):
     with pytest.raises(InputError, match="cannot read excitation file"):
         SampledMotion.from_csv(tmp_path / "absent.csv", frequency=3.0)
+
+
+@pytest.mark.parametrize(
+    ("make", "message"),
+    [
+        (lambda: HarmonicMotion(-0.01, 3.0), "excitation.amplitude = -0.01 m is not allowed: it must be > 0."),
+        (lambda: HarmonicMotion(0.01, 0.0), "excitation.frequency = 0 Hz is not allowed: it must be > 0."),
+        (lambda: MultiharmonicMotion(-1.0, sin=(0.01,)), "excitation.frequency = -1 Hz is not allowed: it must be > 0."),
+        (lambda: MultiharmonicMotion(3.0, sin=(0.01, float("nan"))), "excitation.sin[1] must be finite (in m), got nan."),
+        (lambda: MultiharmonicMotion(3.0, cos=(0.0, float("inf"))), "excitation.cos[1] must be finite (in m), got inf."),
+        (lambda: MultiharmonicMotion(3.0), "a multiharmonic excitation needs a nonzero excitation.cos or "
+                                           "excitation.sin."),
+        (lambda: MultiharmonicMotion(3.0, sin=(0.01,), mean=float("inf")), "excitation.mean must be finite (in m), "
+                                                                            "got inf."),
+        (lambda: SampledMotion.from_samples([0, 90, 180, 270], [0, 1, 0, 1], -2.0),
+         "excitation.frequency = -2 Hz is not allowed: it must be > 0."),
+        (lambda: SampledMotion((0.0, 1.0, 2.0, 3.0), (0.0, 1.0, 0.0), 3.0),
+         "a sampled excitation needs at least 4 (azimuth, displacement) pairs."),
+        (lambda: SampledMotion.from_samples([0, 90, 180, 360], [0.0, 0.01, 0.0, 0.001], 3.0),
+         "the sampled excitation is not periodic: the displacement at 360 deg (0.001 m) differs from the one at "
+         "0 deg (0 m)."),
+    ],
+)
+def test_motions_are_checked_with_exact_messages(make, message):
+    with pytest.raises(InputError) as error:
+        make()
+    assert str(error.value) == message
+
+
+def test_a_multiharmonic_motion_pads_its_coefficients():
+    m = MultiharmonicMotion(3.0, cos=(0.001,), sin=(0.0, 0.0, 0.002))
+    assert m.cos == (0.001, 0.0, 0.0) and m.sin == (0.0, 0.0, 0.002)
+    assert m.displacement(0.0) == pytest.approx(0.001, rel=1e-15)
+    assert m.rate(0.0) == pytest.approx(3 * 0.002, rel=1e-15)
+
+
+def test_a_periodic_record_at_360_deg_drops_its_repeated_sample():
+    deg = [0, 90, 180, 270, 360]
+    m = SampledMotion.from_samples(deg, [0.0, 0.01, 0.0, -0.01, 1e-13], 3.0)  # equal to 1e-9 of the range
+    np.testing.assert_allclose(np.degrees(m.kinks()), [0, 90, 180, 270], atol=1e-12)
+
+
+def test_a_record_with_comments_and_extra_columns_reads(tmp_path):
+    path = tmp_path / "rig.csv"
+    rows = "\n".join(f"{d},{float(0.01 * np.sin(np.radians(d)))!r},{d * 2}" for d in range(0, 360, 10))
+    path.write_text("# rig record, 3 Hz\nazimuth_deg, displacement_m ,force_N\n" + rows + "\n\n")
+    m = SampledMotion.from_csv(path, frequency=3.0)
+    assert m.frequency == 3.0
+    assert m.displacement(np.pi / 2) == pytest.approx(0.01, rel=1e-5)

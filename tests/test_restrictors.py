@@ -1,3 +1,5 @@
+import re
+
 import numpy as np
 import pytest
 
@@ -290,3 +292,116 @@ def test_laws_steeper_than_quadratic_at_zero_are_refused_for_compressible_models
     else:
         with pytest.raises(InputError, match="at most quadratic"):
             require_integrable_at_zero(law)
+
+
+# Each constructor checks each of its numbers, naming the case key and unit: (factory of
+# keyword arguments -> restrictor, field, the message's key, unit, may the field be zero?)
+VALIDATED = [
+    (SlotValve, "width", "valve.width", "m", False),
+    (SlotValve, "opening", "valve.opening", "m", False),
+    (SlotValve, "discharge_coefficient", "valve.discharge_coefficient", "", False),
+    (SlotValve, "density", "valve.density", "kg/m^3", False),
+    (SlotValve, "viscosity", "valve.viscosity", "Pa s", False),
+    (SlotValve, "length", "valve.length", "m", False),
+    (CircularOrifice, "diameter", "valve.diameter", "m", False),
+    (CircularOrifice, "discharge_coefficient", "valve.discharge_coefficient", "", False),
+    (CircularOrifice, "density", "valve.density", "kg/m^3", False),
+    (CircularOrifice, "viscosity", "valve.viscosity", "Pa s", False),
+    (CircularOrifice, "length", "valve.length", "m", False),
+    (lambda **k: ReynoldsOrifice(**{"length": 0.0019, "width": 0.005, **k}), "length", "valve.opening", "m", False),
+    (lambda **k: ReynoldsOrifice(**{"length": 0.0035, **k}), "length", "valve.diameter", "m", False),
+    (lambda **k: ReynoldsOrifice(**{"length": 0.0035, **k}), "width", "valve.width", "m", True),
+    (lambda **k: ReynoldsOrifice(**{"length": 0.0035, **k}), "discharge_coefficient", "valve.discharge_coefficient",
+     "", False),
+    (lambda **k: ReynoldsOrifice(**{"length": 0.0035, **k}), "critical_reynolds", "valve.critical_reynolds", "",
+     False),
+    (lambda **k: LaminarTurbulent(**{"linear": 1e9, "quadratic": 1e12, **k}), "linear", "linear", "Pa s/m^3", True),
+    (lambda **k: LaminarTurbulent(**{"linear": 1e9, "quadratic": 1e12, **k}), "quadratic", "quadratic",
+     "Pa s^2/m^6", False),
+    (lambda **k: PolynomialLaw(**{"coefficient": 1e9, **k}), "coefficient", "valve.coefficient", "Pa (s/m^3)^alpha",
+     False),
+    (lambda **k: PolynomialLaw(**{"coefficient": 1e9, **k}), "exponent", "valve.exponent", "", True),
+    (lambda **k: ReliefValve(**{"max_area": 2e-5, "crack_pressure": 4e6, "full_open_pressure": 6e6, **k}),
+     "max_area", "relief.max_area", "m^2", False),
+    (lambda **k: ReliefValve(**{"max_area": 2e-5, "crack_pressure": 4e6, "full_open_pressure": 6e6, **k}),
+     "crack_pressure", "relief.crack_pressure", "Pa", False),
+    (lambda **k: ReliefValve(**{"max_area": 2e-5, "crack_pressure": 4e6, "full_open_pressure": 6e6, **k}),
+     "full_open_pressure", "relief.full_open_pressure", "Pa", False),
+    (lambda **k: ReliefValve(**{"max_area": 2e-5, "crack_pressure": 4e6, "full_open_pressure": 6e6, **k}),
+     "discharge_coefficient", "relief.discharge_coefficient", "", False),
+    (lambda **k: ReliefValve(**{"max_area": 2e-5, "crack_pressure": 4e6, "full_open_pressure": 6e6, **k}),
+     "density", "relief.density", "kg/m^3", False),
+]
+
+
+@pytest.mark.parametrize(("make", "name", "key", "unit", "zero_allowed"), VALIDATED,
+                         ids=[f"{v[2]}-{i}" for i, v in enumerate(VALIDATED)])
+def test_every_restrictor_number_is_checked_by_its_key_and_unit(make, name, key, unit, zero_allowed):
+    suffix = f" {unit}" if unit else " "
+    sign = ">=" if zero_allowed else ">"
+    with pytest.raises(InputError) as negative:
+        make(**{name: -2.0})
+    assert str(negative.value) == f"{key} = -2{suffix} is not allowed: it must be {sign} 0."
+    if not zero_allowed:
+        with pytest.raises(InputError, match=rf"^{re.escape(key)} = 0 .*must be > 0\.$"):
+            make(**{name: 0.0})
+    with pytest.raises(InputError, match=rf"^{re.escape(key)} must be finite"):
+        make(**{name: float("nan")})
+    with pytest.raises(InputError, match=rf"^{re.escape(key)} must be a number"):
+        make(**{name: "1"})
+
+
+def test_a_relief_valve_opens_after_it_cracks_and_its_slope_is_the_opening_law():
+    r = ReliefValve(max_area=2e-5, crack_pressure=4e6, full_open_pressure=8e6)
+    with pytest.raises(InputError, match=r"relief.full_open_pressure = 4e\+06 Pa must be greater than relief.crack_pressure = 4e\+06 Pa"):
+        ReliefValve(2e-5, 4e6, 4e6)
+    assert np.array_equal(r.opening_fraction([-9e6, -6e6, 0.0, 3e6, 6e6, 9e6]), [1.0, 0.5, 0.0, 0.0, 0.5, 1.0])
+    assert np.array_equal(r.flow_derivative([-3e6, 0.0, 3.9e6]), [0.0, 0.0, 0.0])
+    dp = np.array([-7e6, -5e6, 4.5e6, 7.9e6, 8.5e6])
+    h = 1e-5 * np.abs(dp)
+    fd = (r.flow(dp + h) - r.flow(dp - h)) / (2 * h)
+    np.testing.assert_allclose(r.flow_derivative(dp), fd, rtol=1e-7, atol=0)
+
+
+@pytest.mark.parametrize(
+    ("make", "message"),
+    [
+        (lambda: RationalPolynomialLaw((1e9,), (1.0, 2.0)), "non-empty lists of equal length"),
+        (lambda: RationalPolynomialLaw((), ()), "non-empty lists of equal length"),
+        (lambda: RationalPolynomialLaw((-1e9, 1e12), (1.0, 2.0)), ">= 0 with at least one > 0"),
+        (lambda: RationalPolynomialLaw((1e9, float("nan")), (1.0, 2.0)), "valve.coefficients"),
+        (lambda: RationalPolynomialLaw((1e9, 1e12), (1.0, float("inf"))), "valve.exponents"),
+        (lambda: series(), r"series\(\) needs at least one"),
+        (lambda: parallel(), r"parallel\(\) needs at least one"),
+        (lambda: series(SlotValve(), ReliefValve(2e-5, 4e6, 8e6)), "ReliefValve cannot be put in series"),
+    ],
+)
+def test_laws_and_networks_refuse_what_they_cannot_be(make, message):
+    with pytest.raises(InputError, match=message):
+        make()
+
+
+def test_one_restrictor_is_its_own_network():
+    s = SlotValve()
+    assert series(s) is s and parallel(s) is s
+
+
+def test_parameters_are_read_and_changed_by_name():
+    r = ReynoldsOrifice(0.0019, width=0.005)
+    assert r.parameter("opening") == 0.0019
+    assert r.with_parameter("opening", 0.001).parameter("opening") == 0.001
+    assert ReynoldsOrifice(0.0035).parameter("diameter") == 0.0035
+    with pytest.raises(InputError, match="'diameter' is not a parameter of this slot"):
+        r.parameter("diameter")
+    with pytest.raises(InputError, match="'opening' is not a parameter of this orifice"):
+        ReynoldsOrifice(0.0035).with_parameter("opening", 0.001)
+    with pytest.raises(InputError, match=r"'widht' is not a parameter of SlotValve \(did you mean 'width'\?\); "
+                                         r"allowed: width, opening, discharge_coefficient, length"):
+        SlotValve().parameter("widht")
+    with pytest.raises(InputError, match="allowed: max_area, crack_pressure, full_open_pressure"):
+        ReliefValve(2e-5, 4e6, 8e6).parameter("opening")
+    net = parallel(SlotValve(), CircularOrifice())
+    with pytest.raises(InputError, match=r"not a parameter of this restrictor network; allowed: width"):
+        net.with_parameter("bogus", 1.0)
+    with pytest.raises(InputError, match="not a parameter"):
+        net.parameter("bogus")

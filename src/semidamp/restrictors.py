@@ -500,10 +500,10 @@ class RationalPolynomialLaw(AbstractRestrictor):
             raise InputError(
                 "valve.coefficients and valve.exponents must be non-empty lists of equal length."
             )
-        if np.any(d < 0) or not np.any(d > 0):
-            raise InputError("valve.coefficients must be >= 0 with at least one > 0.")
-        if np.any(k <= 0):
-            raise InputError("valve.exponents must all be > 0 (k_j = 0 is a friction law).")
+        if not np.all(np.isfinite(d)) or np.any(d < 0) or not np.any(d > 0):
+            raise InputError("valve.coefficients must be finite, >= 0 with at least one > 0.")
+        if not np.all(np.isfinite(k)) or np.any(k <= 0):
+            raise InputError("valve.exponents must all be finite and > 0 (k_j = 0 is a friction law).")
         object.__setattr__(self, "coefficients", tuple(float(x) for x in d))
         object.__setattr__(self, "exponents", tuple(float(x) for x in k))
         require_positive("valve.scale", self.scale, "")
