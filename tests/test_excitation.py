@@ -155,9 +155,12 @@ def test_a_missing_record_is_an_input_error(tmp_path):
     [
         (lambda: HarmonicMotion(-0.01, 3.0), "excitation.amplitude = -0.01 m is not allowed: it must be > 0."),
         (lambda: HarmonicMotion(0.01, 0.0), "excitation.frequency = 0 Hz is not allowed: it must be > 0."),
-        (lambda: MultiharmonicMotion(-1.0, sin=(0.01,)), "excitation.frequency = -1 Hz is not allowed: it must be > 0."),
-        (lambda: MultiharmonicMotion(3.0, sin=(0.01, float("nan"))), "excitation.sin[1] must be finite (in m), got nan."),
-        (lambda: MultiharmonicMotion(3.0, cos=(0.0, float("inf"))), "excitation.cos[1] must be finite (in m), got inf."),
+        (lambda: MultiharmonicMotion(-1.0, sin=(0.01,)),
+         "excitation.frequency = -1 Hz is not allowed: it must be > 0."),
+        (lambda: MultiharmonicMotion(3.0, sin=(0.01, float("nan"))),
+         "excitation.sin[1] must be finite (in m), got nan."),
+        (lambda: MultiharmonicMotion(3.0, cos=(0.0, float("inf"))),
+         "excitation.cos[1] must be finite (in m), got inf."),
         (lambda: MultiharmonicMotion(3.0), "a multiharmonic excitation needs a nonzero excitation.cos or "
                                            "excitation.sin."),
         (lambda: MultiharmonicMotion(3.0, sin=(0.01,), mean=float("inf")), "excitation.mean must be finite (in m), "

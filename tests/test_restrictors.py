@@ -353,7 +353,8 @@ def test_every_restrictor_number_is_checked_by_its_key_and_unit(make, name, key,
 
 def test_a_relief_valve_opens_after_it_cracks_and_its_slope_is_the_opening_law():
     r = ReliefValve(max_area=2e-5, crack_pressure=4e6, full_open_pressure=8e6)
-    with pytest.raises(InputError, match=r"relief.full_open_pressure = 4e\+06 Pa must be greater than relief.crack_pressure = 4e\+06 Pa"):
+    with pytest.raises(InputError, match=r"relief.full_open_pressure = 4e\+06 Pa must be greater than "
+                                         r"relief.crack_pressure = 4e\+06 Pa"):
         ReliefValve(2e-5, 4e6, 4e6)
     assert np.array_equal(r.opening_fraction([-9e6, -6e6, 0.0, 3e6, 6e6, 9e6]), [1.0, 0.5, 0.0, 0.0, 0.5, 1.0])
     assert np.array_equal(r.flow_derivative([-3e6, 0.0, 3.9e6]), [0.0, 0.0, 0.0])
