@@ -75,3 +75,41 @@ def test_entry_point_runs_as_a_fresh_process(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "semidamp.cli", "solve", str(bad)], capture_output=True, text=True)
     assert proc.returncode == 2
     assert proc.stderr.startswith("semidamp: error: damper.volume_ratio") and "Traceback" not in proc.stderr
+
+
+def test_rotor_json_has_the_documented_keys_and_the_damper_summary_of_solve(tmp_path, capsys):
+    code, out, err = run(capsys, "rotor", "--json", "--csv", str(tmp_path / "r.csv"), "--plot", str(tmp_path / "r.png"))
+    assert code == 0, err
+    data = json.loads(out)
+    for key in ("lag_angle", "root_shear", "damper", "stroke_max", "hub_forces", "lag_damping_ratio",
+                "lag_frequency_per_rev", "floquet_multipliers", "solver"):
+        assert key in data, key
+    assert set(data["lag_angle"][1]) == {"order", "cos", "sin", "amplitude", "phase_deg"}
+    assert set(data["root_shear"]) == {"lag", "radial"}
+    assert [h["order"] for h in data["hub_forces"]] == [0, 4, 8, 12]
+    assert set(data["hub_forces"][1]) == {"order", "H_cos", "H_sin", "Y_cos", "Y_sin", "amplitude"}
+    damper = data["damper"]
+    for key in ("peak_force", "work_per_cycle", "harmonics", "energy", "solver"):
+        assert key in damper
+    assert 0.005 < data["stroke_max"] < 0.015  # the reference flight condition strokes about 8-12 mm
+    assert 0.0 < data["lag_damping_ratio"] < 1.0 and data["lag_mode_stable"] is True
+    assert all(len(m) == 2 for m in data["floquet_multipliers"])
+    with (tmp_path / "r.csv").open() as handle:
+        rows = list(csv.DictReader(handle))
+    assert len(rows) == 361 and float(rows[-1]["azimuth_deg"]) == 360.0
+    assert {"lag_angle_rad", "force_N", "shear_lag_N", "shear_radial_N"} <= set(rows[0])
+    assert (tmp_path / "r.png").stat().st_size > 10_000
+
+
+def test_rotor_text_output_and_bad_input(tmp_path, capsys):
+    code, out, err = run(capsys, "rotor")
+    assert code == 0, err
+    assert "lag mode" in out and "hub forces" in out and "stable" in out
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[rotor]\nblades = 1\n")
+    code, out, err = run(capsys, "rotor", str(bad), "--csv", str(tmp_path / "never.csv"))
+    assert code == 2 and out == ""
+    assert err.strip() == "semidamp: error: rotor.blades = 1 is outside the allowed range [2, 12]."
+    assert not (tmp_path / "never.csv").exists()
+    code, _, err = run(capsys, "solve", str(tmp_path / "bad.toml"))
+    assert code == 2

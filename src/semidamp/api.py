@@ -141,6 +141,9 @@ def solve(case: CaseLike = None, solver: AbstractPeriodicSolver | None = None) -
     None for the paper's Table 2 passive case. ``solver`` overrides the case's.
     """
     case = _as_case(case)
+    if case.rotor is not None:
+        raise InputError(f"case '{case.name}' has a [rotor] table: the damper moves with the blade, so solve it with "
+                         "semidamp.solve_rotor (or `semidamp rotor`), which reports the damper's summary too.")
     solution = (solver or case.solver).solve(case.model())
     return Result(case, solution)
 

@@ -30,6 +30,7 @@ from semidamp.activity import (
 from semidamp.errors import InputError, shown, suggest
 from semidamp.excitation import AbstractExcitation, HarmonicMotion, MultiharmonicMotion, SampledMotion
 from semidamp.models import AbstractDamperModel, HydraulicDamper, IncompressibleDamper, SingleStateDamper
+from semidamp.models.rotor import DEFAULT_LAG_MOMENT, HarmonicSeries, Rotor, RotorModel
 from semidamp.params import DamperGeometry, Fluid
 from semidamp.parts import ACTUATOR_KINDS, Actuator, DynamicRelief, Friction, Replenishment
 from semidamp.restrictors import (
@@ -179,7 +180,37 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "harmonics": Key(int, 8, "", 0, MAX_ORDER),
         "points": Key(int, 361, "", 3, 100001),
     },
+    # the damper on a blade's lag hinge (MODEL.md section 9); defaults: the reference rotor
+    "rotor": {
+        "blades": Key(int, 4, "", 2, 12),
+        "frequency": Key(NUMBER, 3.0, "Hz", 0.1, 100.0),
+        "radius": Key(NUMBER, 11.0, "m", 0.1, 100.0),
+        "hinge_offset": Key(NUMBER, 0.45, "m", 0.0, 10.0),
+        "blade_mass": Key(NUMBER, 150.0, "kg", 1e-3, 1e5),
+        "blade_inertia": Key(NUMBER, 5565.0, "kg m^2", 1e-6, 1e7),
+        "blade_first_moment": Key(NUMBER, 791.0, "kg m", 1e-6, 1e6),
+        "lag_stiffness": Key(NUMBER, 0.0, "N m/rad", 0.0, 1e9),
+        "structural_damping": Key(NUMBER, 0.0, "N m s/rad", 0.0, 1e8),
+        "damper_arm": Key(NUMBER, 0.25, "m", 1e-3, 10.0),
+    },
+    "rotor.lag_moment": {
+        "mean": Key(NUMBER, 0.0, "N m", -1e7, 1e7),
+        "cos": Key(LIST, None, "N m", -1e7, 1e7),
+        "sin": Key(LIST, None, "N m", -1e7, 1e7),
+    },
+    "rotor.flap": {
+        "mean": Key(NUMBER, 0.0, "rad", -1.0, 1.0),
+        "cos": Key(LIST, None, "rad", -1.0, 1.0),
+        "sin": Key(LIST, None, "rad", -1.0, 1.0),
+    },
+    "rotor.lag_force": {
+        "mean": Key(NUMBER, 0.0, "N", -1e8, 1e8),
+        "cos": Key(LIST, None, "N", -1e8, 1e8),
+        "sin": Key(LIST, None, "N", -1e8, 1e8),
+    },
 }
+#: Tables inside a table ([rotor.lag_moment] is the key lag_moment of [rotor] in TOML).
+SUBTABLES = {"rotor": ("lag_moment", "flap", "lag_force")}
 
 VALVE_KINDS = {
     "slot": {"discharge_coefficient", "width", "opening", "diameter", "length", "laminar", "transition",
@@ -261,7 +292,14 @@ def validate_mapping(mapping: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
     if not isinstance(mapping, Mapping):
         raise InputError(f"a case must be a mapping of tables, got {type(mapping).__name__}.")
     checked: dict[str, dict[str, Any]] = {}
+    flat: dict[str, Any] = {}
     for table, content in mapping.items():
+        flat[table] = content
+        if table in SUBTABLES and isinstance(content, Mapping):
+            inner = {k: v for k, v in content.items() if k in SUBTABLES[table] and isinstance(v, Mapping)}
+            flat[table] = {k: v for k, v in content.items() if k not in inner}
+            flat.update({f"{table}.{k}": v for k, v in inner.items()})
+    for table, content in flat.items():
         if table not in SCHEMA:
             raise InputError(
                 f"unknown table [{table}]{suggest(table, SCHEMA)}; allowed: {', '.join(SCHEMA)}."
@@ -271,9 +309,9 @@ def validate_mapping(mapping: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
         keys = SCHEMA[table]
         for key, value in content.items():
             if key not in keys:
-                raise InputError(
-                    f"unknown key {table}.{key}{suggest(key, keys)}; allowed in [{table}]: {', '.join(keys)}."
-                )
+                names = list(keys) + [f"[{table}.{sub}]" for sub in SUBTABLES.get(table, ())]
+                near = suggest(key, list(keys) + list(SUBTABLES.get(table, ())))
+                raise InputError(f"unknown key {table}.{key}{near}; allowed in [{table}]: {', '.join(names)}.")
             _check_value(f"{table}.{key}", value, keys[key])
         checked[table] = copy.deepcopy(dict(content))
     return checked
@@ -544,6 +582,7 @@ class Case:
     relief: DynamicRelief | None = None
     replenishment: Replenishment | None = None
     friction: Friction | None = None
+    rotor: Rotor | None = None
     _model: AbstractDamperModel | None = field(default=None, repr=False, compare=False)
 
     @property
@@ -556,6 +595,14 @@ class Case:
         """The state equation: the memoryless damper for beta0 = 0 (Eq. 8), the paper's
         single-state damper (Eq. 16, the NumPy implementation), or the hydraulic damper of
         the real device's parts (two chambers, actuator, relief poppets, friction)."""
+        if self._model is None and self.rotor is not None:
+            if self.fluid.incompressible:
+                raise InputError("a [rotor] case needs a compressible damper: fluid.compressibility > 0 (the blade "
+                                 "drives the damper's chambers).")
+            parts = {"geometry": self.geometry, "fluid": self.fluid, "valve": self.valve, "chambers": self.chambers,
+                     "actuator": self.actuator, "relief": self.relief, "replenishment": self.replenishment,
+                     "friction": self.friction}
+            self._model = RotorModel(parts, self.rotor)
         if self._model is None:
             if self.fluid.incompressible:
                 if not self.plain:
@@ -631,6 +678,7 @@ def load_case(source: str | Path | Mapping[str, Any] | None = None, name: str | 
     activity = build_activity(spec)
     parameter = spec.get("activity", {}).get("parameter", "")
     valve = ActiveValve(restrictor, activity, parameter)
+    rotor = build_rotor(spec)
     excitation = build_excitation(spec, base_dir)
     harmonics = _get(spec, "output", "harmonics")
     points = _get(spec, "output", "points")
@@ -640,6 +688,28 @@ def load_case(source: str | Path | Mapping[str, Any] | None = None, name: str | 
         raise InputError(f"output.points = {points} must be >= 3.")
     case = Case(geometry, fluid, valve, excitation, build_solver(spec), harmonics, points, spec, name or "case",
                 chambers, build_actuator(spec), build_dynamic_relief(spec, fluid), build_replenishment(spec, fluid),
-                build_friction(spec))
-    case.model()  # checks the stroke against the chambers now, at the boundary
+                build_friction(spec), rotor)
+    model = case.model()  # checks the stroke against the chambers now, at the boundary
+    if rotor is not None:
+        case.excitation = model.excitation  # the blade's motion, as first estimated
     return case
+
+
+def build_rotor(spec) -> Rotor | None:
+    """The rotor of a case with a [rotor] table (or any of its sub-tables), else None."""
+    if not any(table == "rotor" or table.startswith("rotor.") for table in spec):
+        return None
+    if "excitation" in spec:
+        raise InputError("a [rotor] case moves the damper by the blade's lag motion: remove the [excitation] table "
+                         "(the damper's stroke is y_P = rotor.damper_arm * zeta).")
+
+    def series(name: str, unit: str, default: HarmonicSeries | None) -> HarmonicSeries | None:
+        table = spec.get(f"rotor.{name}")
+        if table is None:
+            return default
+        return HarmonicSeries(table.get("mean", 0.0), tuple(table.get("cos", [])), tuple(table.get("sin", [])),
+                              f"rotor.{name}", unit)
+
+    return Rotor(**{key: _get(spec, "rotor", key) for key in SCHEMA["rotor"]},
+                 lag_moment=series("lag_moment", "N m", DEFAULT_LAG_MOMENT), flap=series("flap", "rad", None),
+                 lag_force=series("lag_force", "N", None))

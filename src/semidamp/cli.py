@@ -51,7 +51,61 @@ def build_parser() -> argparse.ArgumentParser:
     opt.add_argument("--json", action="store_true", help="print one JSON object")
     opt.add_argument("--method", choices=("slsqp", "hhc"), default=None,
                      help="SLSQP with sensitivities (default) or the HHC iteration")
+    rotor = commands.add_parser("rotor", help="the damper on a blade: lag motion, damper loads, hub forces, lag "
+                                              "damping")
+    rotor.add_argument("case", nargs="?", help="case file (TOML) with a [rotor] table; omitted: the reference rotor "
+                                               "with the Table 2 damper")
+    rotor.add_argument("--json", action="store_true", help="print one JSON object (SI units, angles in rad)")
+    rotor.add_argument("--csv", metavar="FILE", help="write zeta, F_D, the root shears, ... on an azimuth grid")
+    rotor.add_argument("--plot", metavar="FILE", help="write a figure (PNG, SVG or PDF by extension)")
     return parser
+
+
+def format_rotor(result) -> str:
+    import numpy as np
+
+    s, mode, r = result.damper, result.lag_mode, result.solution.report
+    rotor = result.rotor
+    lines = [
+        f"case               {result.case.name}",
+        f"rotor              {rotor.blades} blades at {rotor.frequency:g} Hz, lag frequency without damper "
+        f"{rotor.lag_frequency:.4f}/rev",
+        f"lag angle          mean {np.degrees(result.lag_angle.cos[0]):.4g} deg, "
+        f"1R {np.degrees(result.lag_angle.amplitude[1]):.4g} deg",
+        f"damper stroke      {1e3 * result.stroke_max:.4g} mm (max |y_P|)",
+        f"damper peak force  {s.peak_force:12.6g} N",
+        f"damper W_PC        {s.work_per_cycle:12.6g} J",
+        f"lag mode           damping ratio {100 * mode.damping_ratio:.3f} %, {mode.frequency_per_rev:.4f}/rev, "
+        f"|multiplier| {abs(mode.multiplier):.6f} ({'stable' if mode.stable else 'UNSTABLE'})",
+        "hub forces         order   |H| [N]        |Y| [N]",
+    ]
+    for h in result.hub_forces:
+        lines.append(f"                   {h['order']:5d}   {np.hypot(h['H_cos'], h['H_sin']):12.6g}   "
+                     f"{np.hypot(h['Y_cos'], h['Y_sin']):12.6g}")
+    lines.append(f"energy             relative residual {result.energy['relative_residual']:.1e} (aerodynamic work "
+                 "= damper + structural)")
+    lines.append(f"solver             {r.method} ({(r.integrator or '-').replace(' (compiled)', '')}): {r.message}")
+    return "\n".join(lines)
+
+
+def run_rotor(args: argparse.Namespace) -> int:
+    from semidamp.cases import load_case
+    from semidamp.rotor import solve_rotor
+
+    csv_path = _check_output_path("--csv", args.csv, (".csv",)) if args.csv else None
+    plot_path = _check_output_path("--plot", args.plot, (".png", ".svg", ".pdf")) if args.plot else None
+    result = solve_rotor(load_case(args.case) if args.case else None)
+    summary = result.to_dict()
+    if csv_path:
+        result.write_csv(csv_path)
+    if plot_path:
+        save_figure(result.plot(), plot_path)
+    print(json.dumps(summary, indent=2) if args.json else format_rotor(result))
+    if not result.lag_mode.stable:
+        print(f"semidamp: the lag mode is unstable: Floquet multiplier |lambda| = {abs(result.lag_mode.multiplier):.6f}"
+              " >= 1, so the periodic orbit is not what the rotor settles to.", file=sys.stderr)
+        return EXIT_NOT_CONVERGED
+    return 0
 
 
 def _version() -> str:
@@ -189,7 +243,8 @@ def run_optimize(args: argparse.Namespace) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    commands = {"solve": run_solve, "reproduce": run_reproduce, "sweep": run_sweep, "optimize": run_optimize}
+    commands = {"solve": run_solve, "reproduce": run_reproduce, "sweep": run_sweep, "optimize": run_optimize,
+                "rotor": run_rotor}
     try:
         return commands[args.command](args)
     except InputError as exc:

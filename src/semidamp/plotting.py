@@ -618,3 +618,60 @@ def schedule(optimum, passive=None) -> Figure:
         ax.grid(alpha=0.3)
         ax.legend(fontsize="small")
     return fig
+
+
+def plot_rotor(result, points: int = POINTS) -> Figure:
+    """The rotor at a glance: lag angle over azimuth, the damper's force-displacement loop, the
+    hub's N_b/rev force as vectors (H and Y, cos and sin parts) and the Floquet multipliers on
+    the unit circle with the lag mode marked."""
+    g = result.solution.grid(points)
+    psi = np.degrees(g["azimuth"])
+    fig = Figure(figsize=(11, 8.5), layout="constrained")
+    FigureCanvasAgg(fig)
+    (lag, loop), (hub, floquet) = fig.subplots(2, 2)
+    lag.plot(psi, np.degrees(g["lag_angle"]), color="C0")
+    lag.set_xlabel("azimuth ψ [deg]")
+    lag.set_ylabel("lag angle ζ [deg] (positive opposite to rotation)")
+    lag.set_xticks(np.arange(0, 361, 90))
+    lag.set_xlim(0, 360)
+    lag.grid(alpha=0.3)
+    loop.plot(1e3 * g["displacement"], 1e-3 * g["force"], color="C1")
+    loop.set_xlabel("damper displacement y_P = d_a ζ [mm]")
+    loop.set_ylabel("damper force F_D [kN]")
+    damper = result.damper
+    loop.set_title(f"W_PC = {quantity(damper.work_per_cycle, 'J')}, peak {quantity(damper.peak_force, 'N')}")
+    loop.grid(alpha=0.3)
+    blades = result.rotor.blades
+    entry = next((h for h in result.hub_forces if h["order"] == blades), None)
+    if entry is not None:
+        for name, colour in (("H", "C2"), ("Y", "C3")):
+            c, s = entry[f"{name}_cos"], entry[f"{name}_sin"]
+            hub.annotate("", xy=(c, s), xytext=(0, 0), arrowprops={"arrowstyle": "->", "color": colour, "lw": 2})
+            hub.plot([c], [s], "o", color=colour, label=f"{name}: {quantity(float(np.hypot(c, s)), 'N')}")
+        reach = 1.2 * max(1e-9, max(abs(entry[k]) for k in ("H_cos", "H_sin", "Y_cos", "Y_sin")))
+        hub.set_xlim(-reach, reach)
+        hub.set_ylim(-reach, reach)
+        hub.legend(loc="upper left")
+    hub.set_aspect("equal")
+    hub.axhline(0, color="0.6", lw=0.8)
+    hub.axvline(0, color="0.6", lw=0.8)
+    hub.set_xlabel(f"{blades}/rev cos part [N]")
+    hub.set_ylabel(f"{blades}/rev sin part [N]")
+    hub.set_title(f"fixed-frame in-plane hub force, {blades}/rev")
+    theta = np.linspace(0, 2 * np.pi, 361)
+    floquet.plot(np.cos(theta), np.sin(theta), color="0.6", lw=0.8)
+    multipliers = np.array(result.solution.report.floquet_multipliers, dtype=float).reshape(-1, 2)
+    floquet.plot(multipliers[:, 0], multipliers[:, 1], "x", color="C0", label="Floquet multipliers")
+    mode = result.lag_mode
+    floquet.plot([mode.multiplier.real, mode.multiplier.real], [mode.multiplier.imag, -mode.multiplier.imag], "o",
+                 mfc="none", color="C3", ms=10,
+                 label=f"lag mode: damping {100 * mode.damping_ratio:.2f} %, {mode.frequency_per_rev:.3f}/rev")
+    floquet.set_aspect("equal")
+    floquet.set_xlim(-1.15, 1.15)
+    floquet.set_ylim(-1.15, 1.15)
+    floquet.set_xlabel("Re λ")
+    floquet.set_ylabel("Im λ")
+    floquet.set_title("Floquet multipliers (|λ| < 1: stable)")
+    floquet.legend(loc="lower left", fontsize="small")
+    fig.suptitle(f"{result.case.name}: {result.solution.model.describe()}")
+    return fig

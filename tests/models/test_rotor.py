@@ -1,0 +1,216 @@
+"""The blade-and-damper model against closed forms, the prescribed-motion damper, its energy
+balance and the hub's sums (MODEL.md section 9)."""
+
+import math
+
+import numpy as np
+import pytest
+
+import semidamp as sd
+from semidamp.analysis import Harmonics
+from semidamp.models.rotor import hub_forces, hub_forces_of_blades, lag_mode, times_cos_sin
+
+OMEGA = 2 * np.pi * 3.0
+AREA = 0.0035
+ARM = 0.25
+#: A laminar restrictor (dp = R Q) and chambers so large that their change with the stroke,
+#: (A_P y / V0)^2 ~ 1e-5, leaves a linear Maxwell element: spring 1/C in series with R.
+RESISTANCE = 8.0e8
+VOLUME = 0.01
+LINEAR = {"valve": {"kind": "polynomial", "coefficient": RESISTANCE, "exponent": 1.0},
+          "damper": {"chamber_volume": VOLUME},
+          "rotor": {"structural_damping": 2000.0, "lag_moment": {"mean": 800.0, "cos": [40000.0, 3000.0],
+                                                                 "sin": [15000.0, -2000.0]}},
+          "solver": {"rtol": 1e-10, "tolerance": 1e-10}}
+
+
+def maxwell_impedance(n):
+    """F_n / y_n of the linear single-state damper: A^2 i n Omega / (1/R + i n Omega C)."""
+    capacity = 1.39e-9 * VOLUME * VOLUME / (2 * VOLUME)
+    return AREA**2 * 1j * n * OMEGA / (1.0 / RESISTANCE + 1j * n * OMEGA * capacity)
+
+
+@pytest.fixture(scope="module")
+def linear():
+    with np.errstate(all="raise"):
+        return sd.solve_rotor(LINEAR)
+
+
+@pytest.fixture(scope="module")
+def reference():
+    """The reference rotor and Table 2 damper: its quadratic law makes the 3R and 5R shears
+    that reach the hub at 4R; 40 harmonics leave a truncation far below the hub's loads."""
+    with np.errstate(all="raise"):
+        return sd.solve_rotor({"rotor": {}, "output": {"harmonics": 40}, "solver": {"rtol": 1e-10, "tolerance": 1e-10}})
+
+
+def test_a_linear_damper_gives_the_closed_form_lag_harmonics(linear):
+    expected = linear.rotor.linear_lag_response(maxwell_impedance, 3)
+    h = linear.lag_angle
+    computed = h.cos[:4] - 1j * h.sin[:4]
+    assert abs(expected[1]) > 0.02  # a real stroke: about 7 mm at the damper
+    np.testing.assert_allclose(computed, expected, rtol=0, atol=2e-5 * abs(expected[1]))
+    assert abs(computed[3]) < 1e-4 * abs(expected[1])  # no 3R moment, a linear system: no 3R motion
+
+
+def test_the_floquet_damping_of_a_linear_damper_is_the_constant_coefficient_one(linear):
+    rotor = linear.rotor
+    capacity = 1.39e-9 * VOLUME / 2
+    inertia = rotor.blade_inertia
+    # x = [dp, zeta, zeta_t]: dp_t = (A d_a zeta_t - dp / R) / C, I zeta_tt = -C_s zeta_t - K zeta - d_a A dp
+    matrix = np.array([[-1 / (RESISTANCE * capacity), 0.0, AREA * ARM / capacity],
+                       [0.0, 0.0, 1.0],
+                       [-ARM * AREA / inertia, -rotor.total_stiffness / inertia,
+                        -rotor.structural_damping / inertia]])
+    eigenvalues = np.linalg.eigvals(matrix)
+    s = eigenvalues[np.argmax(eigenvalues.imag)]
+    mode = linear.lag_mode
+    assert mode.stable
+    assert mode.damping_ratio == pytest.approx(-s.real / abs(s), rel=1e-4)
+    assert mode.frequency_per_rev == pytest.approx(s.imag / OMEGA, rel=1e-5)
+    assert abs(mode.multiplier) == pytest.approx(math.exp(s.real * 2 * np.pi / OMEGA), rel=1e-6)
+
+
+def test_a_very_heavy_blade_moves_the_damper_as_a_prescribed_motion():
+    # I_b x 100 and M x 100: the blade's inertia dominates, its motion is a pure 1R of about
+    # the same stroke (the damper's back-reaction is 6e-5 of it), so the damper's loads are
+    # those of the harmonic excitation with that amplitude
+    heavy = sd.solve_rotor({"rotor": {"blade_inertia": 5565.0e2, "lag_moment": {"cos": [-6.5e6]}},
+                            "solver": {"rtol": 1e-10, "tolerance": 1e-10}})
+    amplitude = ARM * heavy.lag_angle.amplitude[1]
+    assert 0.005 < amplitude < 0.02
+    assert heavy.lag_angle.amplitude[2] < 1e-4 * heavy.lag_angle.amplitude[1]
+    prescribed = sd.solve({"excitation": {"amplitude": float(amplitude)}, "solver": {"rtol": 1e-10}})
+    assert heavy.damper.peak_force == pytest.approx(prescribed.peak_force, rel=1e-4)
+    assert heavy.damper.work_per_cycle == pytest.approx(prescribed.work_per_cycle, rel=1e-4)
+    for k in (1, 3, 5):
+        assert heavy.damper.harmonics.amplitude[k] == pytest.approx(prescribed.harmonics.amplitude[k],
+                                                                    rel=2e-4, abs=1e-4 * prescribed.peak_force)
+
+
+@pytest.mark.parametrize("extra", [{}, {"rotor.flap": {"mean": 0.05, "cos": [0.02], "sin": [-0.03]}},
+                                   {"damper": {"model": "two-chamber"}, "fluid": {"air_fraction": 0.002}}],
+                         ids=["plain", "coriolis", "two-chamber"])
+def test_the_aerodynamic_work_is_the_damper_s_plus_the_structural_dissipation(extra):
+    case = {"rotor": {"structural_damping": 3000.0}, "solver": {"rtol": 1e-10, "tolerance": 1e-10}}
+    case.update(extra)
+    result = sd.solve_rotor(case)
+    energy = result.energy
+    assert energy["damper"] > 100.0 and energy["structural"] > 10.0
+    if "rotor.flap" in extra:
+        assert abs(energy["coriolis"]) > 1.0
+    assert energy["relative_residual"] < 1e-7
+    # W_PC is the damper's loop: the same number its own summary gives
+    assert energy["damper"] == pytest.approx(result.damper.work_per_cycle, rel=1e-12)
+
+
+def test_the_hub_sum_of_identical_blades_equals_the_harmonic_formula_and_filters(reference):
+    blades = 4
+    x, r = reference.shear_lag, reference.shear_radial
+    psi = np.linspace(0, 2 * np.pi, 97)
+    h_direct = np.zeros_like(psi)
+    y_direct = np.zeros_like(psi)
+    for m in range(blades):
+        psi_m = psi + 2 * np.pi * m / blades
+        h_direct += x.synthesize(psi_m) * np.sin(psi_m) + r.synthesize(psi_m) * np.cos(psi_m)
+        y_direct += r.synthesize(psi_m) * np.sin(psi_m) - x.synthesize(psi_m) * np.cos(psi_m)
+    forces = hub_forces(x, r, blades, complete_only=False)  # every order the truncated series make
+    assert [f["order"] for f in forces] == list(range(0, 42, 4))
+    assert [f["order"] for f in hub_forces(x, r, blades)] == list(range(0, 40, 4))
+    h_formula = sum(f["H_cos"] * np.cos(f["order"] * psi) + f["H_sin"] * np.sin(f["order"] * psi) for f in forces)
+    y_formula = sum(f["Y_cos"] * np.cos(f["order"] * psi) + f["Y_sin"] * np.sin(f["order"] * psi) for f in forces)
+    largest = max(np.max(np.abs(r.synthesize(psi))), np.max(np.abs(x.synthesize(psi))))
+    np.testing.assert_allclose(h_formula, h_direct, rtol=0, atol=1e-12 * largest)
+    np.testing.assert_allclose(y_formula, y_direct, rtol=0, atol=1e-12 * largest)
+    # the constant radial pull of the blades cancels at the hub; the 4R force is what remains
+    assert abs(forces[0]["amplitude"]) < 1e-9 * largest
+    assert forces[1]["amplitude"] > 100.0
+
+
+def test_the_hub_sum_of_the_time_histories_matches_to_the_truncation(reference):
+    grid = np.linspace(0, 2 * np.pi, 361)
+    outputs = [reference.solution.outputs(np.mod(grid + 2 * np.pi * m / 4, 2 * np.pi)) for m in range(4)]
+    h = sum(o["shear_lag"] * np.sin(grid + 2 * np.pi * m / 4) + o["shear_radial"] * np.cos(grid + 2 * np.pi * m / 4)
+            for m, o in enumerate(outputs))
+    forces = hub_forces(reference.shear_lag, reference.shear_radial, 4)
+    formula = sum(f["H_cos"] * np.cos(f["order"] * grid) + f["H_sin"] * np.sin(f["order"] * grid) for f in forces)
+    # what 40 harmonics leave out of the damper's force (its harmonics fall as k^-2.5): 3e-5 of 4R
+    np.testing.assert_allclose(formula, h, rtol=0, atol=1e-4 * forces[1]["amplitude"])
+
+
+def test_one_dissimilar_blade_makes_1r_appear(reference):
+    same = [(reference.shear_lag, reference.shear_radial)] * 4
+    identical = hub_forces_of_blades(same)
+    by_order = {f["order"]: f for f in identical}
+    formula = {f["order"]: f for f in hub_forces(reference.shear_lag, reference.shear_radial, 4)}
+    for k in range(len(identical)):
+        if k % 4:
+            assert by_order[k]["amplitude"] < 1e-9 * formula[4]["amplitude"]
+        else:
+            assert by_order[k]["H_cos"] == pytest.approx(formula[k]["H_cos"], abs=1e-9 * formula[4]["amplitude"])
+            assert by_order[k]["Y_sin"] == pytest.approx(formula[k]["Y_sin"], abs=1e-9 * formula[4]["amplitude"])
+    # one blade's damper with a valve 20 % wider
+    softer = sd.solve_rotor({"rotor": {}, "valve": {"width": 0.006}, "output": {"harmonics": 40}})
+    mixed = hub_forces_of_blades([(softer.shear_lag, softer.shear_radial)] + same[1:])
+    assert mixed[1]["amplitude"] > 10.0
+
+
+def test_times_cos_sin_is_the_product_of_series():
+    h = Harmonics(np.arange(4), np.array([2.0, 0.5, -1.0, 0.25]), np.array([0.0, 1.5, 0.3, -0.7]))
+    psi = np.linspace(0, 2 * np.pi, 50)
+    c, s = times_cos_sin(h)
+    np.testing.assert_allclose(c.synthesize(psi), h.synthesize(psi) * np.cos(psi), atol=1e-14)
+    np.testing.assert_allclose(s.synthesize(psi), h.synthesize(psi) * np.sin(psi), atol=1e-14)
+
+
+def test_an_undamped_or_growing_lag_mode_is_reported_as_unstable():
+    rotor = sd.Rotor()
+    period = 2 * np.pi / rotor.omega
+    for growth, stable in ((-0.5, True), (0.0, False), (0.2, False)):
+        s = complex(growth, rotor.lag_frequency * rotor.omega)
+        lam = np.exp(s * period)
+        # a 3-state map: a fast damper mode and the lag pair in (zeta, zeta')
+        rotation = np.array([[lam.real, -lam.imag], [lam.imag, lam.real]])
+        monodromy = np.zeros((3, 3))
+        monodromy[0, 0] = 1e-3
+        monodromy[1:, 1:] = rotation
+        mode = lag_mode(monodromy, 1, np.ones(3), rotor)
+        assert mode.stable is stable
+        assert mode.frequency_per_rev == pytest.approx(rotor.lag_frequency, rel=1e-9)
+        assert mode.damping_ratio == pytest.approx(-growth / abs(s), abs=1e-12)
+
+
+def test_the_soft_inplane_rotor_has_its_lag_frequency():
+    soft = sd.Rotor(lag_stiffness=0.71e6)
+    assert soft.lag_frequency == pytest.approx(0.65, abs=0.01)
+    assert sd.Rotor().lag_frequency == pytest.approx(0.253, abs=0.001)
+    result = sd.solve_rotor({"rotor": {"lag_stiffness": 0.71e6}, "solver": {"rtol": 1e-8, "tolerance": 1e-8}})
+    assert result.lag_mode.stable and result.lag_mode.frequency_per_rev == pytest.approx(0.65, abs=0.05)
+
+
+@pytest.mark.parametrize(
+    ("mapping", "message"),
+    [
+        ({"rotor": {"blades": 1}}, r"rotor.blades = 1 is outside the allowed range \[2, 12\]"),
+        ({"rotor": {"blade_inertia": 0.0}}, r"rotor.blade_inertia = 0 kg m\^2 is outside"),
+        ({"rotor": {"blade_mass": -1.0}}, "rotor.blade_mass"),
+        ({"rotor": {"damper_arm": 0.0}}, "rotor.damper_arm"),
+        ({"rotor": {"blade_first_moment": 2000.0}}, r"S_b\^2 <= M_b I_b"),
+        ({"rotor": {"hinge_offset": 0.0}}, "the lag mode has no stiffness"),
+        ({"rotor": {"lag_moment": {"cos": [3.0e6]}}}, "strokes the damper past a chamber"),
+        ({"rotor": {}, "excitation": {"amplitude": 0.01}}, r"remove the \[excitation\] table"),
+        ({"rotor": {"lag_momnt": {"cos": [1.0]}}}, "did you mean 'lag_moment'"),
+        ({"rotor": {"lag_moment": {"cos": ["big"]}}}, r"rotor.lag_moment.cos\[0\]"),
+        ({"rotor": {}, "fluid": {"compressibility": 0.0}}, "needs a compressible damper"),
+    ],
+)
+def test_bad_rotor_input_names_the_key(mapping, message):
+    with pytest.raises(sd.InputError, match=message):
+        sd.solve_rotor(mapping)
+
+
+def test_a_rotor_case_is_refused_by_the_prescribed_motion_solver():
+    with pytest.raises(sd.InputError, match="solve_rotor"):
+        sd.solve({"rotor": {}})
+    with pytest.raises(sd.InputError, match=r"has no \[rotor\] table"):
+        sd.solve_rotor({})
