@@ -113,3 +113,26 @@ def test_rotor_text_output_and_bad_input(tmp_path, capsys):
     assert not (tmp_path / "never.csv").exists()
     code, _, err = run(capsys, "solve", str(tmp_path / "bad.toml"))
     assert code == 2
+
+
+def test_control_writes_its_history_and_a_plot(tmp_path, capsys):
+    problem = tmp_path / "hhc.toml"
+    problem.write_text('[case.rotor]\n[design]\nkind = "multiharmonic"\norders = [2]\n[objective]\nminimize = '
+                       '"hub_force"\n[constraints]\nlag_damping_min = 0.05\n[controller]\nupdates = 2\nwait = 10\n')
+    code, out, err = run(capsys, "control", str(problem), "--out", str(tmp_path / "h.nc"), "--plot",
+                         str(tmp_path / "h.png"))
+    assert code == 0, err
+    assert "objective" in out and (tmp_path / "h.nc").exists() and (tmp_path / "h.png").stat().st_size > 10_000
+    code, _, err = run(capsys, "control", str(problem), "--out", str(tmp_path / "h.csv"))
+    assert code == 2 and "must end in .nc" in err
+
+
+def test_optimize_takes_rotor_problems(tmp_path, capsys):
+    problem = tmp_path / "opt.toml"
+    problem.write_text('[case.rotor]\n[design]\nkind = "constant"\n[objective]\nminimize = "damper_peak_force"\n'
+                       '[constraints]\nlag_damping_min = 0.13\n[method]\nstarts = 1\n')
+    code, out, err = run(capsys, "optimize", str(problem), "--json")
+    assert code == 0, err
+    data = json.loads(out)
+    assert data["feasible"] is True and data["lag_damping_ratio"] >= 0.13
+    assert data["damper_peak_force"] > 0 and "aperture" in data["design"]

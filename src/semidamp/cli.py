@@ -51,6 +51,12 @@ def build_parser() -> argparse.ArgumentParser:
     opt.add_argument("--json", action="store_true", help="print one JSON object")
     opt.add_argument("--method", choices=("slsqp", "hhc"), default=None,
                      help="SLSQP with sensitivities (default) or the HHC iteration")
+    ctl = commands.add_parser("control", help="closed-loop semi-active HHC of the damper in its rotor, as it "
+                                              "would fly")
+    ctl.add_argument("problem", help="rotor problem file (TOML): [case], [design], [objective], [constraints], "
+                                     "[controller], [[flight]]")
+    ctl.add_argument("--out", metavar="FILE", required=True, help="history as NetCDF (.nc)")
+    ctl.add_argument("--plot", metavar="FILE", help="write the history as a figure (PNG, SVG or PDF)")
     rotor = commands.add_parser("rotor", help="the damper on a blade: lag motion, damper loads, hub forces, lag "
                                               "damping")
     rotor.add_argument("case", nargs="?", help="case file (TOML) with a [rotor] table; omitted: the reference rotor "
@@ -225,9 +231,61 @@ def run_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def _is_rotor_problem(path: str) -> bool:
+    from semidamp.cases import read_toml
+
+    data = read_toml(Path(path), "problem file")
+    case = data.get("case", {})
+    if isinstance(case, str):
+        case = read_toml(Path(path).parent / case if not Path(case).is_absolute() else Path(case), "case file")
+    objective = data.get("objective", {}).get("minimize")
+    return "rotor" in case or objective in ("damper_peak_force", "damper_amplitude", "hub_force")
+
+
+def run_optimize_rotor(args: argparse.Namespace) -> int:
+    from semidamp.studies.rotor_hhc import optimize_rotor
+
+    if args.method not in (None, "slsqp"):
+        raise InputError("a rotor problem is optimised with SLSQP; its closed-loop HHC is `semidamp control`.")
+    result = optimize_rotor(args.problem)
+    if args.json:
+        print(json.dumps(result.to_dict(), indent=2))
+    else:
+        print(f"method             slsqp: {result.message}")
+        print(f"objective          {result.objective:.6g} (passive {result.passive_objective:.6g})")
+        print(f"damper peak force  {result.damper_peak_force:.6g} N")
+        print(f"hub force          {result.hub_force:.6g} N (N_b/rev)")
+        print(f"lag damping ratio  {result.lag_damping_ratio:.5f}")
+        print(f"stroke             {1e3 * result.stroke_max:.4g} mm")
+        print(f"feasible           {result.feasible} (largest violation {result.violation:.3g})")
+        print(f"design             {json.dumps(result.design)}")
+    return 0 if result.feasible else EXIT_POINTS_FAILED
+
+
+def run_control(args: argparse.Namespace) -> int:
+    from semidamp.studies.rotor_hhc import control
+
+    out = _check_output_path("--out", args.out, (".nc",))
+    plot_path = _check_output_path("--plot", args.plot, (".png", ".svg", ".pdf")) if args.plot else None
+    history = control(args.problem, out=out)
+    if plot_path:
+        from semidamp import plotting
+
+        save_figure(plotting.plot_control(history), plot_path)
+    objective = history["objective"].values
+    print(f"updates            {objective.size - 1} every {history.attrs['wait_revolutions']} revolutions "
+          f"({history.attrs['estimation']} T-matrix)")
+    print(f"objective          {objective[0]:.6g} -> {objective[-1]:.6g} N^2")
+    print(f"lag damping ratio  {history['lag_damping_ratio'].values.min():.5f} (lowest)")
+    print(f"history            {out}")
+    return 0
+
+
 def run_optimize(args: argparse.Namespace) -> int:
     from semidamp.studies.optimize import optimize
 
+    if _is_rotor_problem(args.problem):
+        return run_optimize_rotor(args)
     result = optimize(args.problem, method=args.method)
     if args.json:
         print(json.dumps(result.to_dict(), indent=2))
@@ -244,7 +302,7 @@ def run_optimize(args: argparse.Namespace) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     commands = {"solve": run_solve, "reproduce": run_reproduce, "sweep": run_sweep, "optimize": run_optimize,
-                "rotor": run_rotor}
+                "rotor": run_rotor, "control": run_control}
     try:
         return commands[args.command](args)
     except InputError as exc:

@@ -675,3 +675,33 @@ def plot_rotor(result, points: int = POINTS) -> Figure:
     floquet.legend(loc="lower left", fontsize="small")
     fig.suptitle(f"{result.case.name}: {result.solution.model.describe()}")
     return fig
+
+
+def plot_control(history) -> Figure:
+    """A closed-loop HHC history: the objective (log scale), the schedule and the lag damping
+    ratio against the update, with the flight-condition changes marked."""
+    fig = Figure(figsize=(9, 8), layout="constrained")
+    FigureCanvasAgg(fig)
+    objective, design, damping = fig.subplots(3, 1, sharex=True)
+    update = history["update"].values
+    objective.semilogy(update, history["objective"].values, "o-", color="C0")
+    objective.set_ylabel(f"objective: {history.attrs['objective']} [N²]")
+    for name in history["parameter"].values:
+        design.plot(update, history["design"].sel(parameter=name).values, "o-", label=str(name))
+    design.set_ylabel("schedule coefficient [-]")
+    design.legend(ncol=4, fontsize="small")
+    damping.plot(update, 100 * history["lag_damping_ratio"].values, "o-", color="C3", label="lag damping")
+    floor = history.attrs.get("lag_damping_min")
+    if floor is not None and np.isfinite(floor):
+        damping.axhline(100 * floor, color="C3", ls="--", label="floor")
+    damping.set_ylabel("lag damping ratio [%]")
+    damping.set_xlabel(f"update (every {history.attrs['wait_revolutions']} revolutions)")
+    damping.legend(fontsize="small")
+    changes = np.flatnonzero(np.diff(history["flight_condition"].values)) + 1
+    for ax in (objective, design, damping):
+        ax.grid(alpha=0.3)
+        for k in changes:
+            ax.axvline(update[k], color="0.5", ls=":")
+    fig.suptitle(f"semi-active HHC, {history.attrs['estimation']} T-matrix, relaxation "
+                 f"{history.attrs['relaxation']:g}")
+    return fig

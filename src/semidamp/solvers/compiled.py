@@ -197,7 +197,7 @@ class CompiledShooting(AbstractPeriodicSolver):
         grid_sig = np.full((grid.size, len(system.signal_names)), np.nan)
         pi, pf, harm, integ, ext = settings(self, system, 0)
         info = np.zeros(it.N_INFO)
-        pr.sample(system.kernels, system.params, np.asarray(x0, float), np.asarray(mode0, np.int64),
+        pr.sample(system.kernels, system.params, np.ascontiguousarray(x0, float), np.ascontiguousarray(mode0, np.int64),
                   np.asarray(system.stops, float), grid, pi, pf, np.asarray(system.state_scale, float), harm, integ,
                   ext, np.asarray(system.signal_scale, float), np.array(system.switch_kinds, dtype=np.int64),
                   np.asarray(system.switch_scale, float), grid_x, grid_mode, grid_sig, info, np.zeros(4, np.int64),

@@ -224,13 +224,24 @@ def sweep(study: Study | Mapping | str | Path, out: str | Path | None = None, wo
     dataset = _dataset(study, orders, [done[n] for n in range(n_chunks)])
     dataset.attrs["resumed_points"] = resumed
     if out is not None:
-        tmp = out.with_name(f".{out.name}.tmp")
-        dataset.to_netcdf(str(tmp), engine="scipy")
-        os.replace(tmp, out)
+        write_netcdf(dataset, out)
         for path in parts.iterdir():
             path.unlink()
         parts.rmdir()
     return dataset
+
+
+def write_netcdf(dataset, out: Path) -> None:
+    """Write an xarray Dataset as NetCDF next to ``out`` and rename it into place (never a
+    half-written file)."""
+    out = Path(out)
+    tmp = out.with_name(f".{out.name}.tmp")
+    try:
+        dataset.to_netcdf(str(tmp), engine="scipy")
+        os.replace(tmp, out)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 def _dataset(study: Study, orders: int, chunks: list[dict[str, np.ndarray]]):
