@@ -57,6 +57,10 @@ def build_parser() -> argparse.ArgumentParser:
                                      "[controller], [[flight]]")
     ctl.add_argument("--out", metavar="FILE", required=True, help="history as NetCDF (.nc)")
     ctl.add_argument("--plot", metavar="FILE", help="write the history as a figure (PNG, SVG or PDF)")
+    show = commands.add_parser("showcase", help="the damper in its rotor: passive, best constant aperture and "
+                                                "modulated schedules compared (table, figure, HTML)")
+    show.add_argument("--out", metavar="DIR", default="semidamp-showcase", help="output folder")
+    show.add_argument("--quiet", action="store_true", help="no progress lines")
     rotor = commands.add_parser("rotor", help="the damper on a blade: lag motion, damper loads, hub forces, lag "
                                               "damping")
     rotor.add_argument("case", nargs="?", help="case file (TOML) with a [rotor] table; omitted: the reference rotor "
@@ -281,6 +285,19 @@ def run_control(args: argparse.Namespace) -> int:
     return 0
 
 
+def run_showcase(args: argparse.Namespace) -> int:
+    from semidamp.showcase import showcase
+
+    result = showcase(args.out, quiet=args.quiet)
+    print("schedule             damper peak [N]  % passive   hub N_b/rev [N]  % passive   lag damping")
+    for r in result["rows"]:
+        print(f"{r['schedule']:<20} {r['damper_peak_force_N']:15.6g}  {100 * r['damper_load_fraction_of_passive']:8.1f}"
+              f"   {r['hub_force_NbR_N']:15.6g}  {100 * r['hub_force_fraction_of_passive']:8.1f}"
+              f"   {100 * r['lag_damping_ratio']:8.2f} %")
+    print(f"written            {args.out}/showcase.html, .csv, .json, .png, .svg")
+    return 0
+
+
 def run_optimize(args: argparse.Namespace) -> int:
     from semidamp.studies.optimize import optimize
 
@@ -302,7 +319,7 @@ def run_optimize(args: argparse.Namespace) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     commands = {"solve": run_solve, "reproduce": run_reproduce, "sweep": run_sweep, "optimize": run_optimize,
-                "rotor": run_rotor, "control": run_control}
+                "rotor": run_rotor, "control": run_control, "showcase": run_showcase}
     try:
         return commands[args.command](args)
     except InputError as exc:
