@@ -182,6 +182,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
     },
     # the damper on a blade's lag hinge (MODEL.md section 9); defaults: the reference rotor
     "rotor": {
+        "variant": Key(str, "articulated"),
         "blades": Key(int, 4, "", 2, 12),
         "frequency": Key(NUMBER, 3.0, "Hz", 0.1, 100.0),
         "radius": Key(NUMBER, 11.0, "m", 0.1, 100.0),
@@ -209,6 +210,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "sin": Key(LIST, None, "N", -1e8, 1e8),
     },
 }
+#: The embedded reference rotors (MODEL.md section 9): rotor.variant sets these defaults.
+ROTOR_VARIANTS = {"articulated": {}, "soft-inplane": {"lag_stiffness": 0.71e6}}
 #: Tables inside a table ([rotor.lag_moment] is the key lag_moment of [rotor] in TOML).
 SUBTABLES = {"rotor": ("lag_moment", "flap", "lag_force")}
 
@@ -710,6 +713,13 @@ def build_rotor(spec) -> Rotor | None:
         return HarmonicSeries(table.get("mean", 0.0), tuple(table.get("cos", [])), tuple(table.get("sin", [])),
                               f"rotor.{name}", unit)
 
-    return Rotor(**{key: _get(spec, "rotor", key) for key in SCHEMA["rotor"]},
+    variant = _get(spec, "rotor", "variant")
+    if variant not in ROTOR_VARIANTS:
+        raise InputError(f"rotor.variant = {variant!r} is unknown{suggest(str(variant), ROTOR_VARIANTS)}; allowed: "
+                         f"{', '.join(ROTOR_VARIANTS)}.")
+    given = spec.get("rotor", {})
+    values = {key: given.get(key, ROTOR_VARIANTS[variant].get(key, SCHEMA["rotor"][key].default))
+              for key in SCHEMA["rotor"] if key != "variant"}
+    return Rotor(**values,
                  lag_moment=series("lag_moment", "N m", DEFAULT_LAG_MOMENT), flap=series("flap", "rad", None),
                  lag_force=series("lag_force", "N", None))

@@ -8,7 +8,7 @@ blades, and the lag mode's damping from the Floquet multipliers of the orbit.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property
 from pathlib import Path
 from typing import Any
@@ -21,6 +21,7 @@ from semidamp.errors import InputError
 from semidamp.models.rotor import LagMode, hub_forces, lag_mode
 from semidamp.solution import PeriodicSolution
 from semidamp.solvers import AbstractPeriodicSolver
+from semidamp.solvers.auto import AutoSolver
 
 #: Grid columns of ``semidamp rotor --csv``: (signal, header).
 ROTOR_COLUMNS = [
@@ -149,7 +150,10 @@ def solve_rotor(case: CaseLike = None, solver: AbstractPeriodicSolver | None = N
     if case.rotor is None:
         raise InputError(f"case '{case.name}' has no [rotor] table: solve_rotor needs one (an empty [rotor] is the "
                          "reference rotor).")
-    solution = (solver or case.solver).solve(case.model())
+    solver = solver or case.solver
+    if isinstance(solver, AutoSolver):  # integrate the hub's harmonics with the orbit, in one pass
+        solver = replace(solver, orders=max(solver.orders, case.harmonics, 3 * case.rotor.blades + 1))
+    solution = solver.solve(case.model())
     if solution.report.monodromy is None:
         raise InputError("the rotor's lag damping needs the monodromy matrix: use solver.method = 'auto' or "
                          "'compiled' (or 'shooting').")

@@ -184,8 +184,11 @@ def test_the_soft_inplane_rotor_has_its_lag_frequency():
     soft = sd.Rotor(lag_stiffness=0.71e6)
     assert soft.lag_frequency == pytest.approx(0.65, abs=0.01)
     assert sd.Rotor().lag_frequency == pytest.approx(0.253, abs=0.001)
-    result = sd.solve_rotor({"rotor": {"lag_stiffness": 0.71e6}, "solver": {"rtol": 1e-8, "tolerance": 1e-8}})
+    result = sd.solve_rotor({"rotor": {"variant": "soft-inplane"}, "solver": {"rtol": 1e-8, "tolerance": 1e-8}})
+    assert result.rotor.lag_stiffness == 0.71e6
     assert result.lag_mode.stable and result.lag_mode.frequency_per_rev == pytest.approx(0.65, abs=0.05)
+    with pytest.raises(sd.InputError, match="rotor.variant = 'soft' is unknown"):
+        sd.solve_rotor({"rotor": {"variant": "soft"}})
 
 
 @pytest.mark.parametrize(

@@ -19,6 +19,7 @@ class AutoSolver(AbstractPeriodicSolver):
     :class:`Shooting` (SciPy) otherwise; the report's ``method`` says which ran."""
 
     max_iterations: int = 30
+    orders: int = 8  # harmonics the compiled path integrates with the orbit (more cost a second pass)
     name: str = "auto"
 
     def _solve(self, model: AbstractModel, x0: np.ndarray | None = None) -> PeriodicSolution:
@@ -33,6 +34,7 @@ class AutoSolver(AbstractPeriodicSolver):
         except NotCompilable:
             return Shooting(integrator=self.integrator, **common)._solve(model, x0)
         integrator = self.integrator if self.integrator in ("DOP853", "Radau") else "auto"
+        common["orders"] = self.orders
         solution = CompiledShooting(integrator=integrator, **common)._solve(model, x0)
         if solution.outcome.status == STALLED and self.rtol > self.tolerance / 10:
             # Newton reached the integrator's noise above the tolerance (many events amplify
