@@ -3,9 +3,12 @@
 Run as ``python benchmarks/bench_periodic.py`` (``--quick`` for a smaller run). Everything
 is measured in this one run on the same cases:
 
-- baseline: ``scipy.integrate.solve_ivp`` with LSODA at rtol 1e-6, marching 10 cycles from
-  dp = 0 and analysing the last one on a 1024-point grid, as a user of the paper's method
-  would write it (a plain NumPy right-hand side, independent of semidamp);
+- lean baseline: ``scipy.integrate.solve_ivp`` with LSODA at rtol 1e-6 and atol = rtol x the
+  quasi-static pressure, a scalar ``math`` right-hand side, marching 10 cycles from dp = 0 and
+  analysing the last one on a 1024-point grid: the leanest honest version of the paper's method
+  (ratios are against it); the old baseline (NumPy on scalars, default atol) is kept beside it;
+- peer: ``scipy.integrate.solve_bvp`` periodic collocation with an analytic Jacobian, at the
+  loosest tol that reaches 1e-6 of the peak force;
 - reference: semidamp's SciPy time marching at rtol 1e-12 (the accuracy yardstick);
 - semidamp ``solve`` one case at a time, and ``solve_many`` on the batch and on a 64 x 64
   amplitude-phase grid.
@@ -17,6 +20,8 @@ the passive orifice (d_o = 3.5 mm) at 50 beta0. Ratios are against the baseline 
 from __future__ import annotations
 
 import argparse
+import bisect
+import math
 import os
 import resource
 import statistics
@@ -82,6 +87,111 @@ def baseline_solve(mapping: dict) -> tuple[np.ndarray, np.ndarray, float, float]
     return cos, sin, float(np.max(np.abs(force))), work
 
 
+def _lean_activity(activity):
+    """The activity as a plain-Python function of psi, as a user would write it."""
+    if isinstance(activity, sd.SingleHarmonicActivity):
+        k, x, offset = activity.order, activity.amplitude, activity.offset
+        return lambda psi: 1.0 + x * math.cos(k * psi + offset)
+    if isinstance(activity, sd.PiecewiseCubicActivity):
+        knots, values = list(activity.azimuth), list(activity.perturbation)
+
+        def piecewise(psi):
+            psi = psi % (2 * math.pi)
+            j = min(max(bisect.bisect_right(knots, psi) - 1, 0), len(knots) - 2)
+            u = (psi - knots[j]) / (knots[j + 1] - knots[j])
+            return 1.0 + values[j] + (values[j + 1] - values[j]) * u * u * (3.0 - 2.0 * u)
+
+        return piecewise
+    return lambda psi: 1.0
+
+
+def lean_baseline_solve(mapping: dict) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """The same method written lean: scalar ``math`` in the right-hand side and an absolute
+    tolerance scaled to the pressure (rtol x the quasi-static peak, which a user estimates from
+    the orifice equation), LSODA rtol 1e-6, 10 cycles, FFT of the last."""
+    case = sd.load_case(mapping)
+    g, fl, exc = case.geometry, case.fluid, case.excitation
+    area, v01, v02, beta = g.piston_area, g.chamber_volume, g.chamber_volume_2, fl.compressibility
+    omega = 2 * math.pi * exc.frequency
+    y_amp = exc.amplitude
+    restrictor = case.valve.restrictor
+    k = restrictor.discharge_coefficient * restrictor.area * math.sqrt(2.0 / restrictor.density)
+    opening = _lean_activity(case.valve.activity)
+    scale = (area * y_amp * omega / k) ** 2  # quasi-static peak dp of the nominal valve
+
+    def rhs(t, p):
+        psi = omega * t
+        s, c = math.sin(psi), math.cos(psi)
+        y = y_amp * s
+        dp = p[0]
+        q = k * opening(psi) * math.copysign(math.sqrt(abs(dp)), dp)
+        return [(1.0 / (v01 - area * y) + 1.0 / (v02 + area * y)) / beta * (area * y_amp * omega * c - q)]
+
+    period = 1 / exc.frequency
+    sol = solve_ivp(rhs, (0, 10 * period), [0.0], method="LSODA", rtol=1e-6, atol=1e-6 * scale, dense_output=True)
+    return _analyse(sol, area, period, omega, y_amp)
+
+
+def _analyse(sol, area, period, omega, y_amp):
+    n = 1024
+    t = 9 * period + np.arange(n) * period / n
+    force = area * sol.sol(t)[0]
+    spectrum = np.fft.rfft(force) / (n / 2)
+    cos, sin = spectrum.real[:9].copy(), -spectrum.imag[:9].copy()
+    cos[0] /= 2
+    psi = omega * (t - 9 * period)
+    work = float(np.sum(force * y_amp * np.cos(psi)) * 2 * np.pi / n)
+    return cos, sin, float(np.max(np.abs(force))), work
+
+
+def bvp_solve(mapping: dict, tol: float) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """The strongest peer a user could pick: periodic collocation with ``solve_bvp`` (the
+    periodicity dp(0) = dp(T) as its boundary condition) on the same ODE in azimuth, with an
+    analytic Jacobian (its infinite slope at dp = 0 floored at 1e-9 of the scale)."""
+    from scipy.integrate import solve_bvp
+
+    case = sd.load_case(mapping)
+    g, fl, exc = case.geometry, case.fluid, case.excitation
+    area, v01, v02, beta = g.piston_area, g.chamber_volume, g.chamber_volume_2, fl.compressibility
+    omega = 2 * math.pi * exc.frequency
+    y_amp = exc.amplitude
+    restrictor = case.valve.restrictor
+    k = restrictor.discharge_coefficient * restrictor.area * math.sqrt(2.0 / restrictor.density)
+    activity = case.valve.activity
+    scale = (area * y_amp * omega / k) ** 2
+
+    def capacity(psi):
+        y = y_amp * np.sin(psi)
+        return (1.0 / (v01 - area * y) + 1.0 / (v02 + area * y)) / beta / omega
+
+    # in the state x = dp / scale: solve_bvp's tolerances are relative to O(1) quantities
+    def fun(psi, x):
+        dp = scale * x[0]
+        q = k * activity.value(psi) * np.sign(dp) * np.sqrt(np.abs(dp))
+        return (capacity(psi) * (area * y_amp * omega * np.cos(psi) - q) / scale)[None, :]
+
+    def fun_jac(psi, x):
+        dp = np.maximum(np.abs(scale * x[0]), 1e-9 * scale)
+        return (-capacity(psi) * k * activity.value(psi) / (2.0 * np.sqrt(dp)))[None, None, :]
+
+    def bc(a, b):
+        return np.array([a[0] - b[0]])
+
+    psi = np.linspace(0.0, 2 * np.pi, 181)
+    quasi = np.sign(np.cos(psi)) * (area * y_amp * omega * np.cos(psi) / (k * activity.value(psi))) ** 2 / scale
+    sol = solve_bvp(fun, bc, psi, quasi[None, :], fun_jac=fun_jac, tol=tol, max_nodes=200_000, bc_tol=tol)
+    if not sol.success:
+        raise RuntimeError(f"solve_bvp failed at tol {tol:g}: {sol.message}")
+    n = 1024
+    grid = np.arange(n) * 2 * np.pi / n
+    force = area * scale * sol.sol(grid)[0]
+    spectrum = np.fft.rfft(force) / (n / 2)
+    cos, sin = spectrum.real[:9].copy(), -spectrum.imag[:9].copy()
+    cos[0] /= 2
+    work = float(np.sum(force * y_amp * np.cos(grid)) * 2 * np.pi / n)
+    return cos, sin, float(np.max(np.abs(force))), work
+
+
 # ----------------------------------------------------------------------------- helpers
 def errors(cos, sin, peak, work, ref) -> tuple[float, float]:
     """(max harmonic error over orders 1-8 / peak force, relative W_PC error)."""
@@ -99,13 +209,13 @@ def timed(function, repeats: int) -> tuple[float, object]:
     return statistics.median(times), out
 
 
-def row(label: str, seconds: float, baseline: float, error: float, work_error: float) -> str:
-    return (f"| {label:<44} | {seconds * 1e3:10.3f} | {1 / seconds:10.0f} | {baseline / seconds:8.0f}x "
-            f"| {error:9.1e} | {work_error:9.1e} |")
+def row(label: str, seconds: float, baseline: float, error: float, work_error: float, old: float) -> str:
+    return (f"| {label:<44} | {seconds * 1e3:10.3f} | {1 / seconds:10.0f} | {baseline / seconds:8.1f}x "
+            f"| {error:9.1e} | {work_error:9.1e} | {old / seconds:8.0f}x |")
 
 
-HEADER = ("| method | ms / solution | solutions / s | speed-up | max harmonic err / peak | W_PC rel. err |\n"
-          "| --- | ---: | ---: | ---: | ---: | ---: |")
+HEADER = ("| method | ms / solution | solutions / s | vs lean baseline | max harmonic err / peak | W_PC rel. err "
+          "| vs old baseline |\n| --- | ---: | ---: | ---: | ---: | ---: | ---: |")
 
 
 def cli_time(cache_dir: str | None) -> float:
@@ -141,11 +251,44 @@ def main() -> None:
         e, w = errors(*out, ref)
         base_err.append(e)
         base_werr.append(w)
-    baseline = statistics.median(base_times)
+    old_baseline = statistics.median(base_times)
 
-    print("\n## One case at a time\n")
+    print("lean baseline (math, atol scaled, LSODA rtol 1e-6, 10 cycles) ...", flush=True)
+    lean_times, lean_err, lean_werr = [], [], []
+    for c, ref in zip(cases, refs, strict=True):
+        seconds, out = timed(lambda c=c: lean_baseline_solve(c), 3)
+        lean_times.append(seconds)
+        e, w = errors(*out, ref)
+        lean_err.append(e)
+        lean_werr.append(w)
+    baseline = statistics.median(lean_times)
+
+    print("peer (solve_bvp periodic collocation, analytic Jacobian) ...", flush=True)
+    bvp = {}
+    for tol in (1e-3, 1e-4, 1e-5, 1e-6):
+        times, errs, werrs = [], [], []
+        for c, ref in zip(cases, refs, strict=True):
+            try:
+                seconds, out = timed(lambda c=c, tol=tol: bvp_solve(c, tol), 1)
+            except RuntimeError:
+                times, errs = [float("nan")], [float("nan")]
+                break
+            times.append(seconds)
+            e, w = errors(*out, ref)
+            errs.append(e)
+            werrs.append(w)
+        bvp[tol] = (statistics.median(times), max(errs), max(werrs) if werrs else float("nan"))
+        if max(errs) <= 1e-6:
+            break
+
+    print("\n## One case at a time (ratios against the lean baseline; the old baseline's in the last column)\n")
     print(HEADER)
-    print(row("baseline: LSODA rtol 1e-6, 10 cycles", baseline, baseline, max(base_err), max(base_werr)))
+    print(row("old baseline: NumPy rhs, default atol", old_baseline, baseline, max(base_err), max(base_werr),
+              old_baseline))
+    print(row("lean baseline: math rhs, atol = rtol x scale", baseline, baseline, max(lean_err), max(lean_werr),
+              old_baseline))
+    for tol, (seconds, e, w) in bvp.items():
+        print(row(f"peer: solve_bvp tol {tol:.0e}", seconds, baseline, e, w, old_baseline))
     models = [sd.load_case(c).model() for c in cases]
     tolerances = (1e-4, 1e-5, 1e-6, 1e-8, 1e-10)
     cost = np.zeros((len(tolerances), len(cases)))
@@ -158,24 +301,25 @@ def main() -> None:
             error[i, j], w = errors(s.harmonics.cos, s.harmonics.sin, s.peak_force, s.work_per_cycle, ref)
             werrs.append(w)
         print(row(f"semidamp solve, compiled, rtol {rtol:.0e}", float(np.median(cost[i])), baseline,
-                  float(error[i].max()), max(werrs)))
+                  float(error[i].max()), max(werrs), old_baseline))
     reference_path = statistics.median(
         timed(lambda m=m: sd.Shooting(rtol=1e-8, tolerance=1e-8).solve(m).summary(8), 1)[0] for m in models[:3])
-    print(row("semidamp solve, SciPy shooting, rtol 1e-8", reference_path, baseline, float("nan"), float("nan")))
+    print(row("semidamp solve, SciPy shooting, rtol 1e-8", reference_path, baseline, float("nan"), float("nan"),
+              old_baseline))
     # per case, the loosest tolerance whose answer is within 1e-6 of the peak force
     pick = np.argmax(error <= 1e-6, axis=0)
     chosen = cost[pick, np.arange(len(cases))]
     single = float(np.median(chosen))
     print(f"\nsingle solve at max harmonic error <= 1e-6 of peak (per case the loosest rtol that meets it: "
           f"{', '.join(f'{tolerances[k]:.0e}' for k in sorted(set(pick)))}): median {single * 1e3:.3f} ms, "
-          f"{baseline / single:.0f}x the baseline (target >= 300x); "
+          f"{baseline / single:.0f}x the lean baseline (target >= 300x), {old_baseline / single:.0f}x the old; "
           f"the 50 beta0 case needs rtol {tolerances[pick[-1]]:.0e}: {chosen[-1] * 1e3:.3f} ms")
     rtol = tolerances[int(np.median(pick))]
 
     print("\n## Batches (solve_many, summaries only)\n")
     solver = CompiledShooting(rtol=rtol, tolerance=rtol)
     grid = grid_cases(16 if args.quick else 64)
-    print("| batch | cases | workers | s | solutions / s | vs baseline |")
+    print("| batch | cases | workers | s | solutions / s | vs lean baseline |")
     print("| --- | ---: | ---: | ---: | ---: | ---: |")
     throughput = {}
     for label, batch in (("paper cases", cases), (f"{int(len(grid) ** 0.5)}^2 amplitude-phase grid", grid)):
@@ -213,8 +357,8 @@ def main() -> None:
     print(f"`semidamp solve`: warm compile cache {warm:.2f} s (target <= 1.5 s), "
           f"cold cache {cold:.2f} s (target <= 15 s)")
     grid_rate = throughput[(f"{int(len(grid) ** 0.5)}^2 amplitude-phase grid", os.cpu_count() or 1)]
-    print(f"\nsolve_many on the grid: {grid_rate:.0f} solutions/s (target >= 5000), "
-          f"{grid_rate * baseline:.0f}x the baseline")
+    print(f"\nsolve_many on the grid: {grid_rate:.0f} solutions/s (target >= 10000), "
+          f"{grid_rate * baseline:.0f}x the lean baseline")
 
 
 if __name__ == "__main__":
