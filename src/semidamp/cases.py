@@ -296,8 +296,16 @@ def validate_mapping(mapping: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
         raise InputError(f"a case must be a mapping of tables, got {type(mapping).__name__}.")
     checked: dict[str, dict[str, Any]] = {}
     flat: dict[str, Any] = {}
+    blades = None
     for table, content in mapping.items():
+        if table == "rotor.blade":  # the flat form of [[rotor.blade]] (a case's own mapping)
+            blades = _check_blades(content)
+            continue
         flat[table] = content
+        if table == "rotor" and isinstance(content, Mapping) and "blade" in content:
+            content = {k: v for k, v in content.items() if k != "blade"}
+            flat[table] = content
+            blades = _check_blades(mapping["rotor"]["blade"])
         if table in SUBTABLES and isinstance(content, Mapping):
             inner = {k: v for k, v in content.items() if k in SUBTABLES[table] and isinstance(v, Mapping)}
             flat[table] = {k: v for k, v in content.items() if k not in inner}
@@ -317,7 +325,40 @@ def validate_mapping(mapping: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
                 raise InputError(f"unknown key {table}.{key}{near}; allowed in [{table}]: {', '.join(names)}.")
             _check_value(f"{table}.{key}", value, keys[key])
         checked[table] = copy.deepcopy(dict(content))
+    if blades is not None:
+        checked["rotor.blade"] = blades
     return checked
+
+
+#: The tables a [[rotor.blade]] entry may change for its blade (its damper and valve schedule).
+BLADE_TABLES = ("damper", "fluid", "valve", "activity", "relief", "replenishment", "actuator", "friction")
+
+
+def _check_blades(entries: Any) -> list[dict]:
+    """[[rotor.blade]] entries: ``index`` (1..N_b) and the damper tables that differ on that blade."""
+    if not isinstance(entries, list) or not all(isinstance(e, Mapping) for e in entries):
+        raise InputError("rotor.blade must be a list of tables ([[rotor.blade]] in TOML), each with an index.")
+    out, seen = [], set()
+    for n, entry in enumerate(entries):
+        if "index" not in entry:
+            raise InputError(f"rotor.blade[{n}] needs an index (the blade's number, 1..rotor.blades).")
+        index = entry["index"]
+        if isinstance(index, bool) or not isinstance(index, int) or index < 1:
+            raise InputError(f"rotor.blade[{n}].index must be an integer >= 1, got {shown(index)}.")
+        if index in seen:
+            raise InputError(f"rotor.blade index {index} is given twice.")
+        seen.add(index)
+        tables = {k: v for k, v in entry.items() if k != "index"}
+        for table in tables:
+            if table not in BLADE_TABLES:
+                raise InputError(f"rotor.blade[{n}].{table}: a blade may change only "
+                                 f"{', '.join(BLADE_TABLES)}{suggest(table, BLADE_TABLES)}.")
+        try:
+            validate_mapping(tables)  # the same keys, types and ranges as the case's own tables
+        except InputError as exc:
+            raise InputError(f"rotor.blade[{n}] (blade {index}): {exc}") from None
+        out.append({"index": index, **copy.deepcopy(tables)})
+    return out
 
 
 def _get(spec: Mapping[str, Any], table: str, key: str) -> Any:
@@ -701,6 +742,8 @@ def load_case(source: str | Path | Mapping[str, Any] | None = None, name: str | 
 def build_rotor(spec) -> Rotor | None:
     """The rotor of a case with a [rotor] table (or any of its sub-tables), else None."""
     if not any(table == "rotor" or table.startswith("rotor.") for table in spec):
+        if "rotor.blade" in spec:
+            raise InputError("[[rotor.blade]] needs a [rotor] table.")
         return None
     if "excitation" in spec:
         raise InputError("a [rotor] case moves the damper by the blade's lag motion: remove the [excitation] table "
@@ -720,6 +763,9 @@ def build_rotor(spec) -> Rotor | None:
     given = spec.get("rotor", {})
     values = {key: given.get(key, ROTOR_VARIANTS[variant].get(key, SCHEMA["rotor"][key].default))
               for key in SCHEMA["rotor"] if key != "variant"}
+    for entry in spec.get("rotor.blade", []):
+        if entry["index"] > values["blades"]:
+            raise InputError(f"rotor.blade index {entry['index']} is beyond rotor.blades = {values['blades']}.")
     return Rotor(**values,
                  lag_moment=series("lag_moment", "N m", DEFAULT_LAG_MOMENT), flap=series("flap", "rad", None),
                  lag_force=series("lag_force", "N", None))

@@ -8,6 +8,7 @@ blades, and the lag mode's damping from the Floquet multipliers of the orbit.
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, replace
 from functools import cached_property
 from pathlib import Path
@@ -18,7 +19,7 @@ import numpy as np
 from semidamp.api import CaseLike, atomic_write_rows
 from semidamp.cases import Case, load_case
 from semidamp.errors import InputError
-from semidamp.models.rotor import LagMode, hub_forces, lag_mode
+from semidamp.models.rotor import LagMode, hub_forces, hub_forces_of_blades, lag_mode
 from semidamp.solution import PeriodicSolution
 from semidamp.solvers import AbstractPeriodicSolver
 from semidamp.solvers.auto import AutoSolver
@@ -44,6 +45,7 @@ class RotorResult:
 
     case: Case
     solution: PeriodicSolution
+    solver: AbstractPeriodicSolver | None = None
 
     @property
     def rotor(self):
@@ -77,8 +79,28 @@ class RotorResult:
         return self.signals.harmonics["shear_radial"]
 
     @cached_property
+    def dissimilar(self) -> dict[int, RotorResult]:
+        """The blades that differ ([[rotor.blade]]), each solved on its own: index -> result."""
+        out = {}
+        for entry in self.case.mapping.get("rotor.blade", []):
+            mapping = copy.deepcopy({k: v for k, v in self.case.mapping.items() if k != "rotor.blade"})
+            for table, values in entry.items():
+                if table != "index":
+                    mapping.setdefault(table, {}).update(values)
+            out[entry["index"]] = solve_rotor(load_case(mapping, name=f"{self.case.name}, blade {entry['index']}"),
+                                              self.solver)
+        return out
+
+    @cached_property
     def hub_forces(self) -> list[dict]:
-        return hub_forces(self.shear_lag, self.shear_radial, self.rotor.blades)
+        """The N_b/rev harmonics of identical blades; every order when some blades differ."""
+        if not self.dissimilar:
+            return hub_forces(self.shear_lag, self.shear_radial, self.rotor.blades)
+        shears = []
+        for m in range(1, self.rotor.blades + 1):
+            blade = self.dissimilar.get(m, self)
+            shears.append((blade.shear_lag, blade.shear_radial))
+        return hub_forces_of_blades(shears)
 
     @property
     def stroke_max(self) -> float:
@@ -119,6 +141,10 @@ class RotorResult:
             "lag_mode_stable": mode.stable,
             "lag_multiplier": [mode.multiplier.real, mode.multiplier.imag],
             "floquet_multipliers": [list(m) for m in self.solution.report.floquet_multipliers],
+            "dissimilar_blades": [{"index": m, "damper_peak_force": r.damper.peak_force,
+                                   "work_per_cycle": r.damper.work_per_cycle,
+                                   "lag_damping_ratio": r.lag_mode.damping_ratio, "stroke_max": r.stroke_max}
+                                  for m, r in self.dissimilar.items()],
             "energy": self.energy,
             "solver": self.solution.report.to_dict(),
         }
@@ -157,4 +183,4 @@ def solve_rotor(case: CaseLike = None, solver: AbstractPeriodicSolver | None = N
     if solution.report.monodromy is None:
         raise InputError("the rotor's lag damping needs the monodromy matrix: use solver.method = 'auto' or "
                          "'compiled' (or 'shooting').")
-    return RotorResult(case, solution)
+    return RotorResult(case, solution, solver)

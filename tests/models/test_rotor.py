@@ -217,3 +217,25 @@ def test_a_rotor_case_is_refused_by_the_prescribed_motion_solver():
         sd.solve({"rotor": {}})
     with pytest.raises(sd.InputError, match=r"has no \[rotor\] table"):
         sd.solve_rotor({})
+
+
+def test_a_dissimilar_blade_from_the_case_file_shows_1r_at_the_hub(reference):
+    case = {"rotor": {"blade": [{"index": 2, "valve": {"width": 0.006}}]}, "output": {"harmonics": 40},
+            "solver": {"rtol": 1e-10, "tolerance": 1e-10}}
+    result = sd.solve_rotor(case)
+    by_order = {f["order"]: f for f in result.hub_forces}
+    assert by_order[1]["amplitude"] > 10.0 and by_order[2]["amplitude"] > 10.0
+    blade = result.dissimilar[2]
+    assert blade.damper.peak_force < result.damper.peak_force  # a wider valve, a lower load
+    # the same sum by hand: blade 2 solved on its own, the others the reference
+    alone = sd.solve_rotor({"rotor": {}, "valve": {"width": 0.006}, "output": {"harmonics": 40},
+                            "solver": {"rtol": 1e-10, "tolerance": 1e-10}})
+    same = (reference.shear_lag, reference.shear_radial)
+    by_hand = hub_forces_of_blades([same, (alone.shear_lag, alone.shear_radial), same, same])
+    for f, g in zip(result.hub_forces, by_hand, strict=True):
+        assert f["amplitude"] == pytest.approx(g["amplitude"], rel=1e-8, abs=1e-6)
+    assert result.to_dict()["dissimilar_blades"][0]["index"] == 2
+    with pytest.raises(sd.InputError, match=r"rotor.blade\[0\] \(blade 1\): valve.width = -1 m is outside"):
+        sd.solve_rotor({"rotor": {"blade": [{"index": 1, "valve": {"width": -1.0}}]}})
+    with pytest.raises(sd.InputError, match="beyond rotor.blades = 4"):
+        sd.solve_rotor({"rotor": {"blade": [{"index": 5}]}})
