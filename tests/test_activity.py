@@ -302,3 +302,22 @@ def test_a_saturated_activity_keeps_the_inner_reference_and_kinks():
     np.testing.assert_allclose(a.kinks(), expected, rtol=0, atol=1e-12)
     piecewise = SaturatedActivity(TABLE1, 0.5)
     assert set(np.round(np.degrees(TABLE1.kinks()), 9)) <= set(np.round(np.degrees(piecewise.kinks()), 9))
+
+
+def test_sampled_extremes_are_exact_to_1e_12():
+    from scipy.optimize import minimize_scalar
+
+    a = MultiharmonicActivity((0.3, 0.0, 0.12), (0.1, -0.25, 0.05))
+    (psi_lo, lo), (psi_hi, hi) = a.extremes()
+    for psi, value, sign in ((psi_lo, lo, 1.0), (psi_hi, hi, -1.0)):
+        res = minimize_scalar(lambda p, s=sign: s * float(a.value(p)), bracket=(psi - 1e-3, psi + 1e-3),
+                              method="brent", tol=1e-14)
+        assert value == pytest.approx(float(a.value(res.x)), abs=1e-13)
+        assert psi == pytest.approx(res.x % (2 * np.pi), abs=1e-6)
+    assert a.extremes()[0][1] < a.value(0.0) < a.extremes()[1][1]
+
+
+def test_equal_control_azimuths_name_the_repeated_one():
+    with pytest.raises(InputError) as error:
+        PiecewiseCubicActivity.from_degrees([0, 90, 90, 360], [0, 0.1, 0.2, 0])
+    assert str(error.value) == "activity.azimuth_deg must be strictly increasing: 90 deg is followed by 90 deg."

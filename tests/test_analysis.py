@@ -229,3 +229,75 @@ def test_signal_summaries_unpack_the_quadrature_blocks():
     assert d["harmonics"]["force"][1] == {"order": 1, "cos": 3.0, "sin": 4.0, "amplitude": 5.0,
                                           "phase_deg": pytest.approx(np.degrees(np.arctan2(4, 3)))}
     assert d["integrals"] == {"power": 42.0} and d["solver"] == {"method": "synthetic"}
+
+
+class _TwoChamberSolution(_Solution):
+    """The synthetic solution with the outputs of a two-chamber damper with relief and actuator:
+    p1 = 3 MPa + 0.5 MPa sin psi, p2 = 3 MPa - 0.8 MPa cos psi; the relief open on
+    [0, pi/2), the actuator saturated on [pi, 3 pi/2) (breakpoints fall on both)."""
+
+    def __init__(self):
+        from types import SimpleNamespace
+
+        self.model = SimpleNamespace(two_chamber=True, relief=object(), actuator=object(), valve=None,
+                                     angular_frequency=OMEGA, energy_terms=_Model().energy_terms)
+
+    def outputs(self, psi):
+        out = super().outputs(psi)
+        psi = np.mod(np.asarray(psi, dtype=float), 2 * np.pi)
+        out["pressure_1"] = 3e6 + 5e5 * np.sin(psi)
+        out["pressure_2"] = 3e6 - 8e5 * np.cos(psi)
+        out["relief_open"] = (psi < np.pi / 2).astype(float)
+        out["actuator_saturated"] = ((psi >= np.pi) & (psi < 1.5 * np.pi)).astype(float)
+        return out
+
+
+def test_the_summary_of_a_two_chamber_solution_reads_its_chambers_and_parts():
+    s = sd.Analysis(_TwoChamberSolution(), orders=3).summary()
+    # min over both chambers: p2 at psi = 0 (2.2 MPa); max: p2 at psi = pi (3.8 MPa)
+    assert s.chamber_pressure_min == pytest.approx(2.2e6, rel=1e-12)
+    assert s.chamber_pressure_max == pytest.approx(3.8e6, rel=1e-12)
+    assert s.relief_open_fraction == pytest.approx(0.25, rel=1e-12)
+    assert s.actuator_saturated_fraction == pytest.approx(0.25, rel=1e-12)
+    assert s.flow_balance_residual == pytest.approx(EPS, rel=1e-12)
+
+
+def test_the_chambers_extremes_are_each_chamber_s_own():
+    class Swapped(_TwoChamberSolution):
+        def outputs(self, psi):
+            out = super().outputs(psi)
+            out["pressure_1"], out["pressure_2"] = out["pressure_2"] + 1e5, out["pressure_1"] - 1e5
+            return out
+
+    s = sd.Analysis(Swapped(), orders=3).summary()
+    # p1' = 3.1 MPa - 0.8 MPa cos psi in [2.3, 3.9] MPa; p2' = 2.9 MPa + 0.5 MPa sin psi in [2.4, 3.4] MPa:
+    # both extremes now come from chamber 1
+    assert s.chamber_pressure_min == pytest.approx(2.3e6, rel=1e-12)
+    assert s.chamber_pressure_max == pytest.approx(3.9e6, rel=1e-12)
+
+
+def test_a_model_without_parts_reports_none_of_their_fields(synthetic):
+    s = synthetic.summary()
+    assert s.chamber_pressure_min is None and s.chamber_pressure_max is None
+    assert s.relief_open_fraction is None and s.actuator_saturated_fraction is None
+
+
+class _PeakAt(_Solution):
+    """F = cos(psi - peak): the maximum at ``peak``, which may sit next to 0 or 2 pi, where the
+    quadrature's first and last nodes wrap."""
+
+    def __init__(self, peak):
+        self.peak = peak
+
+    def outputs(self, psi):
+        out = super().outputs(psi)
+        out["force"] = 1000.0 * np.cos(np.asarray(psi, dtype=float) - self.peak)
+        return out
+
+
+@pytest.mark.parametrize("peak", [1e-5, 2 * np.pi - 1e-5, 0.5 * np.pi])
+def test_an_extremum_next_to_the_period_s_ends_is_found_to_1e_9_rad(peak):
+    s = sd.Analysis(_PeakAt(peak), orders=2).summary()
+    assert s.max_force == pytest.approx(1000.0, rel=1e-14)
+    assert np.radians(s.azimuth_max_deg) == pytest.approx(peak, abs=1e-9)
+    assert np.radians(s.azimuth_min_deg) == pytest.approx((peak + np.pi) % (2 * np.pi), abs=1e-9)

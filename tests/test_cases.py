@@ -310,3 +310,34 @@ def test_a_case_is_named_after_its_file_or_given_name(tmp_path):
     assert sd.load_case(tmp_path / "rig.toml").name == "rig"
     assert sd.load_case(str(tmp_path / "rig.toml"), name="other").name == "other"
     assert sd.load_case(None).name == "table2" and sd.load_case({}).name == "case"
+
+
+def test_the_model_carries_every_part_of_the_case():
+    case = sd.load_case({"damper": {"model": "two-chamber"}, "actuator": {"bandwidth": 30.0},
+                         "relief": {"model": "dynamic", "max_area": 2e-5, "crack_pressure": 4e6,
+                                    "full_open_pressure": 6e6, "mass": 0.005, "seat_diameter": 0.006},
+                         "replenishment": {"pressure": 3e5}, "friction": {"coulomb": 50.0}})
+    model = case.model()
+    assert model.actuator is case.actuator and model.relief is case.relief
+    assert model.replenishment is case.replenishment and model.friction is case.friction
+    assert model.fluid is case.fluid and model.geometry is case.geometry and model.chambers == "two-chamber"
+    memoryless = sd.load_case({"fluid": {"compressibility": 0.0}}).model()
+    assert type(memoryless).__name__ == "IncompressibleDamper" and memoryless.fluid.incompressible
+
+
+def test_edge_values_of_the_output_and_solver_keys_are_accepted():
+    assert sd.load_case({"output": {"harmonics": 0, "points": 3}}).harmonics == 0
+    solver = sd.load_case({"solver": {"method": "compiled", "integrator": "Radau", "max_iterations": 7}}).solver
+    assert (solver.integrator, solver.max_iterations) == ("Radau", 7)
+    assert sd.load_case({"solver": {"method": "shooting", "max_iterations": 9}}).solver.max_iterations == 9
+    assert sd.load_case({"solver": {"method": "marching", "start": "zero"}}).solver.start == "zero"
+
+
+def test_a_massless_dynamic_relief_is_the_static_valve_and_a_multiharmonic_motion_has_no_mean_by_default():
+    relief = {"model": "dynamic", "max_area": 2e-5, "crack_pressure": 4e6, "full_open_pressure": 6e6}
+    case = sd.load_case({"relief": relief})
+    assert case.relief is None and isinstance(case.valve.restrictor, Parallel)
+    motion = sd.load_case({"excitation": {"kind": "multiharmonic", "frequency": 3.0, "sin": [0.01]}}).excitation
+    assert motion.mean == 0.0 and motion.cos == (0.0,)
+    phased = sd.load_case({"activity": {"kind": "multiharmonic", "amplitude": [0.1, 0.2]}}).valve.activity
+    np.testing.assert_allclose(phased.cos, [0.1, 0.2]) and np.testing.assert_allclose(phased.sin, [0.0, 0.0])

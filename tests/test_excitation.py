@@ -200,3 +200,21 @@ def test_a_record_with_comments_and_extra_columns_reads(tmp_path):
     m = SampledMotion.from_csv(path, frequency=3.0)
     assert m.frequency == 3.0
     assert m.displacement(np.pi / 2) == pytest.approx(0.01, rel=1e-5)
+
+
+def test_a_record_that_misses_periodicity_by_a_hair_of_its_range_is_refused():
+    deg = [0, 90, 180, 270, 360]
+    with pytest.raises(InputError, match="not periodic"):
+        SampledMotion.from_samples(deg, [0.0, 0.01, 0.0, -0.01, 1e-10], 3.0)  # 5e-9 of the 0.02 m range
+
+
+def test_records_with_indented_comments_and_windows_line_ends_read(tmp_path):
+    path = tmp_path / "rig.csv"
+    rows = "".join(f"{d},{float(0.01 * np.sin(np.radians(d)))!r}\r\n" for d in range(0, 360, 10))
+    path.write_bytes(("   # rig, 3 Hz\r\nazimuth_deg,displacement_m\r\n" + rows).encode())
+    m = SampledMotion.from_csv(path, frequency=3.0)
+    assert m.displacement(np.pi / 2) == pytest.approx(0.01, rel=1e-5)
+    single = tmp_path / "single.csv"
+    single.write_text("azimuth_deg\n0\n")
+    with pytest.raises(InputError, match="must start with the header 'azimuth_deg,displacement_m'"):
+        SampledMotion.from_csv(single, frequency=3.0)
