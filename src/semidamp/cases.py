@@ -30,7 +30,7 @@ from semidamp.activity import (
 from semidamp.errors import InputError, shown, suggest
 from semidamp.excitation import AbstractExcitation, HarmonicMotion, MultiharmonicMotion, SampledMotion
 from semidamp.models import AbstractDamperModel, HydraulicDamper, IncompressibleDamper, SingleStateDamper
-from semidamp.models.rotor import DEFAULT_LAG_MOMENT, HarmonicSeries, Rotor, RotorModel
+from semidamp.models.rotor import DEFAULT_LAG_MOMENT, HarmonicSeries, MemorylessRotorModel, Rotor, RotorModel
 from semidamp.params import DamperGeometry, Fluid
 from semidamp.parts import ACTUATOR_KINDS, Actuator, DynamicRelief, Friction, Replenishment
 from semidamp.restrictors import (
@@ -640,13 +640,11 @@ class Case:
         single-state damper (Eq. 16, the NumPy implementation), or the hydraulic damper of
         the real device's parts (two chambers, actuator, relief poppets, friction)."""
         if self._model is None and self.rotor is not None:
-            if self.fluid.incompressible:
-                raise InputError("a [rotor] case needs a compressible damper: fluid.compressibility > 0 (the blade "
-                                 "drives the damper's chambers).")
             parts = {"geometry": self.geometry, "fluid": self.fluid, "valve": self.valve, "chambers": self.chambers,
                      "actuator": self.actuator, "relief": self.relief, "replenishment": self.replenishment,
                      "friction": self.friction}
-            self._model = RotorModel(parts, self.rotor)
+            self._model = (MemorylessRotorModel(parts, self.rotor) if self.fluid.incompressible
+                           else RotorModel(parts, self.rotor))
         if self._model is None:
             if self.fluid.incompressible:
                 if not self.plain:

@@ -59,7 +59,24 @@ class RotorResult:
 
     @cached_property
     def signals(self):
-        return self.solution.signal_summary(self.orders)
+        """Harmonics, cycle integrals and extremes of the rotor's signals: integrated with the
+        orbit on the compiled path, by quadrature on the trajectory's own steps otherwise (the
+        memoryless damper's SciPy path)."""
+        if hasattr(self.solution, "signal_summary"):
+            return self.solution.signal_summary(self.orders)
+        from semidamp.analysis import CycleQuadrature, SignalSummary, extreme, harmonics_of
+
+        quadrature = CycleQuadrature(self.solution)
+        harmonics = {name: harmonics_of(quadrature, name, self.orders)
+                     for name in ("force", "lag_angle", "shear_lag", "shear_radial")}
+        integrals = {name: quadrature.integral(quadrature.outputs[name])
+                     for name in ("power_work", "power_aero", "power_coriolis", "power_structural")}
+        extremes = {}
+        for name in ("force", "displacement"):
+            (psi_max, high), (psi_min, low) = (extreme(self.solution, quadrature, name, +1.0),
+                                               extreme(self.solution, quadrature, name, -1.0))
+            extremes[name] = (psi_min, low, psi_max, high)
+        return SignalSummary(harmonics, integrals, extremes, self.solution.report)
 
     @cached_property
     def damper(self):

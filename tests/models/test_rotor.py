@@ -204,7 +204,6 @@ def test_the_soft_inplane_rotor_has_its_lag_frequency():
         ({"rotor": {}, "excitation": {"amplitude": 0.01}}, r"remove the \[excitation\] table"),
         ({"rotor": {"lag_momnt": {"cos": [1.0]}}}, "did you mean 'lag_moment'"),
         ({"rotor": {"lag_moment": {"cos": ["big"]}}}, r"rotor.lag_moment.cos\[0\]"),
-        ({"rotor": {}, "fluid": {"compressibility": 0.0}}, "needs a compressible damper"),
     ],
 )
 def test_bad_rotor_input_names_the_key(mapping, message):
@@ -239,3 +238,33 @@ def test_a_dissimilar_blade_from_the_case_file_shows_1r_at_the_hub(reference):
         sd.solve_rotor({"rotor": {"blade": [{"index": 1, "valve": {"width": -1.0}}]}})
     with pytest.raises(sd.InputError, match="beyond rotor.blades = 4"):
         sd.solve_rotor({"rotor": {"blade": [{"index": 5}]}})
+
+
+def test_an_incompressible_linear_damper_gives_the_viscous_closed_form_and_its_damping():
+    # F_D = A_P^2 R y_P,t: zeta_n = M_n / (I Omega^2 (nu^2 - n^2) + i n Omega (C_s + d_a^2 c)), c = A_P^2 R;
+    # the lag mode is that of I zeta_tt + (C_s + d_a^2 c) zeta_t + K zeta = 0
+    case = dict(LINEAR, fluid={"compressibility": 0.0})
+    case.pop("damper")
+    result = sd.solve_rotor(case)
+    c = AREA**2 * RESISTANCE
+    rotor = result.rotor
+    expected = rotor.linear_lag_response(lambda n: 1j * n * OMEGA * c, 3)
+    h = result.lag_angle
+    np.testing.assert_allclose(h.cos[:4] - 1j * h.sin[:4], expected, rtol=0, atol=1e-8 * abs(expected[1]))
+    damping = rotor.structural_damping + ARM**2 * c
+    ratio = damping / (2 * math.sqrt(rotor.total_stiffness * rotor.blade_inertia))
+    assert result.lag_mode.damping_ratio == pytest.approx(ratio, rel=1e-7)
+    assert result.lag_mode.frequency_per_rev == pytest.approx(rotor.lag_frequency * math.sqrt(1 - ratio**2), rel=1e-7)
+    assert result.energy["relative_residual"] < 1e-8
+    assert result.solution.report.method == "shooting"  # the memoryless damper's SciPy path
+    with pytest.raises(sd.InputError, match="memoryless damper"):
+        sd.solve_rotor({"rotor": {}, "fluid": {"compressibility": 0.0}, "friction": {"coulomb": 10.0}})
+
+
+def test_the_quadratic_damper_tends_to_its_incompressible_limit_on_the_blade():
+    stiff_fluid = sd.solve_rotor({"rotor": {}, "fluid": {"bulk_modulus": 1e11}, "damper": {"chamber_volume": 1e-4},
+                                  "solver": {"rtol": 1e-10, "tolerance": 1e-10}})
+    memoryless = sd.solve_rotor({"rotor": {}, "fluid": {"compressibility": 0.0},
+                                 "solver": {"rtol": 1e-10, "tolerance": 1e-10}})
+    assert stiff_fluid.damper.peak_force == pytest.approx(memoryless.damper.peak_force, rel=2e-3)
+    assert stiff_fluid.lag_mode.damping_ratio == pytest.approx(memoryless.lag_mode.damping_ratio, rel=2e-2)

@@ -449,3 +449,115 @@ def lag_mode(monodromy: np.ndarray, lag_index: int, state_scale: np.ndarray, rot
     s = complex(math.log(magnitude) / period, abs(best))
     return LagMode(lam, s, float(-s.real / abs(s)) if abs(s) > 0 else 1.0, float(s.imag / rotor.omega),
                    magnitude < 1.0)
+
+
+class MemorylessRotorModel(AbstractDamperModel):
+    """The incompressible limit on the blade: the memoryless damper F_D = A_P q^-1(A_P d_a zeta_t)
+    (paper Eq. 8), so the states are zeta and zeta' only. The damper's force has no compiled
+    inverse law, so this model runs on the SciPy solvers (a stiff-free 2-state system); it is
+    also the closed form's model for a linear restrictor (F_D = A_P^2 R y_P,t)."""
+
+    state_names = ("lag_angle", "lag_rate")
+
+    def __init__(self, damper_parts: dict, rotor: Rotor) -> None:
+        self.rotor = rotor
+        self.geometry, self.fluid, self.valve = damper_parts["geometry"], damper_parts["fluid"], damper_parts["valve"]
+        if not self.valve.restrictor.has_pressure_drop:
+            raise InputError(f"the incompressible damper on the blade needs dp = q^-1(Q), which "
+                             f"{type(self.valve.restrictor).__name__} does not have.")
+        for name in ("actuator", "relief", "replenishment", "friction"):
+            if damper_parts.get(name) is not None:
+                raise InputError(f"fluid.compressibility = 0 (the memoryless damper) cannot carry the {name} "
+                                 "on the blade: give the fluid a compressibility.")
+        if damper_parts.get("chambers", "single-state") != "single-state":
+            raise InputError("fluid.compressibility = 0 (the memoryless damper) has no chambers: remove "
+                             "damper.model = 'two-chamber'.")
+        self.excitation = RotorModel._linear_guess(damper_parts, rotor)
+        self.chambers, self.actuator, self.relief, self.replenishment, self.friction = (
+            "single-state", None, None, None, None)
+        self.two_chamber = False
+        self._guess = self.excitation
+
+    @property
+    def angular_frequency(self) -> float:
+        return self.rotor.omega
+
+    @property
+    def lag_index(self) -> int:
+        return 0
+
+    def _force(self, psi, rate):
+        """F_D (N) at the damper's azimuth rate dy_P/dpsi = d_a zeta'."""
+        q = self.geometry.piston_area * rate * self.rotor.omega
+        return self.geometry.piston_area * np.asarray(self.valve.pressure_drop(q, psi), dtype=float)
+
+    def _moments(self, psi):
+        r = self.rotor
+        moment = r.lag_moment.value(psi)
+        coriolis = np.zeros_like(np.asarray(psi, dtype=float))
+        if r.flap is not None:
+            beta = r.flap.value(psi)
+            h = 1e-6
+            beta_rate = (r.flap.value(psi + h) - r.flap.value(psi - h)) / (2 * h)
+            coriolis = -2.0 * r.blade_inertia * r.omega ** 2 * beta * beta_rate
+        return moment, coriolis
+
+    def _acceleration(self, psi, zeta, zeta_rate):
+        r = self.rotor
+        moment, coriolis = self._moments(psi)
+        force = self._force(psi, r.damper_arm * zeta_rate)
+        load = moment + coriolis - r.structural_damping * r.omega * zeta_rate - r.total_stiffness * zeta \
+            - r.damper_arm * force
+        return load / (r.blade_inertia * r.omega ** 2)
+
+    def rhs(self, psi, x):
+        x = np.asarray(x, dtype=float)
+        return np.stack([x[1], self._acceleration(psi, x[0], x[1])])
+
+    def jacobian(self, psi, x):
+        r = self.rotor
+        h = 1e-7 * max(abs(float(x[1])), 1e-6)
+        slope = (self._force(psi, r.damper_arm * (x[1] + h)) - self._force(psi, r.damper_arm * (x[1] - h))) / (2 * h)
+        inertia = r.blade_inertia * r.omega ** 2
+        return np.array([[0.0, 1.0], [-r.total_stiffness / inertia,
+                                      -(r.structural_damping * r.omega + r.damper_arm * float(slope)) / inertia]])
+
+    def outputs(self, psi, x, dxdpsi=None, modes=None):
+        r = self.rotor
+        psi = np.asarray(psi, dtype=float)
+        zeta, zeta_rate = np.asarray(x)[0], np.asarray(x)[1]
+        rate = r.damper_arm * zeta_rate
+        force = self._force(psi, rate)
+        q = self.geometry.piston_area * rate * r.omega
+        acceleration = self._acceleration(psi, zeta, zeta_rate)
+        moment, coriolis = self._moments(psi)
+        lag_force = r.lag_force.value(psi) if r.lag_force is not None else np.zeros_like(psi)
+        s = r.blade_first_moment
+        return {
+            "azimuth": psi, "displacement": r.damper_arm * zeta, "velocity": rate * r.omega,
+            "valve_parameter": self.valve.parameter_value(psi), "pressure_difference": force / self.geometry.piston_area,
+            "force": force, "flow_piston": q, "flow_valve": q, "flow_compressibility": np.zeros_like(q),
+            "lag_angle": zeta, "lag_rate": zeta_rate * r.omega, "lag_acceleration": acceleration * r.omega ** 2,
+            "lag_moment": moment, "coriolis_moment": coriolis,
+            "shear_lag": lag_force + s * r.omega ** 2 * (zeta - acceleration),
+            "shear_radial": r.omega ** 2 * (r.hinge_offset * r.blade_mass + s) - 2.0 * r.omega * s * zeta_rate * r.omega,
+            "power_work": force * rate, "power_aero": moment * zeta_rate, "power_coriolis": coriolis * zeta_rate,
+            "power_structural": r.structural_damping * r.omega * zeta_rate ** 2,
+        }
+
+    def energy_terms(self, outputs):
+        return {"dissipated": outputs["pressure_difference"] * outputs["flow_valve"]}
+
+    def initial_state(self):
+        g = self._guess
+        return np.array([float(g.displacement(0.0)), float(g.rate(0.0))]) / self.rotor.damper_arm
+
+    def state_scale(self):
+        stroke = max(abs(v) for v in self._guess.stroke()) or 1e-3
+        return np.array([stroke, stroke]) / self.rotor.damper_arm
+
+    def kinks(self):
+        return np.asarray(self.valve.activity.kinks(), dtype=float)
+
+    def describe(self) -> str:
+        return f"rotor ({self.rotor.blades} blades, nu = {self.rotor.lag_frequency:.3f}/rev), memoryless damper"
