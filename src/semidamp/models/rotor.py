@@ -535,12 +535,14 @@ class MemorylessRotorModel(AbstractDamperModel):
         s = r.blade_first_moment
         return {
             "azimuth": psi, "displacement": r.damper_arm * zeta, "velocity": rate * r.omega,
-            "valve_parameter": self.valve.parameter_value(psi), "pressure_difference": force / self.geometry.piston_area,
+            "valve_parameter": self.valve.parameter_value(psi),
+            "pressure_difference": force / self.geometry.piston_area,
             "force": force, "flow_piston": q, "flow_valve": q, "flow_compressibility": np.zeros_like(q),
             "lag_angle": zeta, "lag_rate": zeta_rate * r.omega, "lag_acceleration": acceleration * r.omega ** 2,
             "lag_moment": moment, "coriolis_moment": coriolis,
             "shear_lag": lag_force + s * r.omega ** 2 * (zeta - acceleration),
-            "shear_radial": r.omega ** 2 * (r.hinge_offset * r.blade_mass + s) - 2.0 * r.omega * s * zeta_rate * r.omega,
+            "shear_radial": (r.omega ** 2 * (r.hinge_offset * r.blade_mass + s)
+                             - 2.0 * r.omega * s * zeta_rate * r.omega),
             "power_work": force * rate, "power_aero": moment * zeta_rate, "power_coriolis": coriolis * zeta_rate,
             "power_structural": r.structural_damping * r.omega * zeta_rate ** 2,
         }
