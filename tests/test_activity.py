@@ -321,3 +321,9 @@ def test_equal_control_azimuths_name_the_repeated_one():
     with pytest.raises(InputError) as error:
         PiecewiseCubicActivity.from_degrees([0, 90, 90, 360], [0, 0.1, 0.2, 0])
     assert str(error.value) == "activity.azimuth_deg must be strictly increasing: 90 deg is followed by 90 deg."
+
+
+def test_two_control_points_make_a_constant_piecewise_activity():
+    a = PiecewiseCubicActivity.from_degrees([0, 360], [0.2, 0.2])
+    np.testing.assert_allclose(a.value(PSI), 1.2, rtol=1e-15)
+    assert a.kinks().size == 0

@@ -341,3 +341,17 @@ def test_a_massless_dynamic_relief_is_the_static_valve_and_a_multiharmonic_motio
     assert motion.mean == 0.0 and motion.cos == (0.0,)
     phased = sd.load_case({"activity": {"kind": "multiharmonic", "amplitude": [0.1, 0.2]}}).valve.activity
     np.testing.assert_allclose(phased.cos, [0.1, 0.2]) and np.testing.assert_allclose(phased.sin, [0.0, 0.0])
+
+
+@pytest.mark.parametrize(("key", "value"), [("mass", 0.5), ("seat_diameter", 0.005), ("damping_ratio", 0.5)])
+def test_a_static_relief_refuses_each_poppet_key(key, value):
+    relief = {"max_area": 2e-5, "crack_pressure": 4e6, "full_open_pressure": 6e6, key: value}
+    with pytest.raises(sd.InputError) as error:
+        sd.load_case({"relief": relief})
+    assert str(error.value) == f"relief.{key} belongs to relief.model = 'dynamic'."
+
+
+def test_the_incompressible_damper_stores_nothing():
+    result = sd.solve({"fluid": {"compressibility": 0.0}})
+    assert result.summary.energy["stored"] == 0.0
+    assert result.summary.energy["valve"] == pytest.approx(result.work_per_cycle, rel=1e-10)

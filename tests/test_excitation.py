@@ -218,3 +218,14 @@ def test_records_with_indented_comments_and_windows_line_ends_read(tmp_path):
     single.write_text("azimuth_deg\n0\n")
     with pytest.raises(InputError, match="must start with the header 'azimuth_deg,displacement_m'"):
         SampledMotion.from_csv(single, frequency=3.0)
+
+
+def test_sampled_messages_word_for_word(tmp_path):
+    with pytest.raises(InputError) as error:
+        SampledMotion.from_samples([0, 90, 180, 270], [0, 1, float("nan"), 1], 3.0)
+    assert str(error.value) == "a sampled excitation must hold finite numbers only."
+    path = tmp_path / "t.csv"
+    path.write_text("time_s,displacement_m\n0,0\n0.1,1\n0.1,0\n0.3,-1\n")
+    with pytest.raises(InputError) as error:
+        SampledMotion.from_csv(path)
+    assert str(error.value) == f"excitation file '{path}': time_s must be strictly increasing."

@@ -406,3 +406,48 @@ def test_parameters_are_read_and_changed_by_name():
         net.with_parameter("bogus", 1.0)
     with pytest.raises(InputError, match="not a parameter"):
         net.parameter("bogus")
+
+
+@pytest.mark.parametrize("restrictor", EVERY_RESTRICTOR, ids=lambda r: type(r).__name__)
+def test_a_slope_at_zero_flow_is_computed_without_floating_point_warnings(restrictor):
+    # the solvers evaluate slopes at dp = 0 and Q = 0: an infinite slope is an answer there, not
+    # a warning (the suite turns NumPy warnings into errors)
+    with np.errstate(divide="warn", invalid="warn", over="warn", under="ignore"):
+        slope = restrictor.flow_derivative(np.array([0.0, 1e5]))
+        assert slope[1] > 0 and (np.isinf(slope[0]) or slope[0] > 0)
+        if restrictor.has_pressure_drop:
+            assert np.all(restrictor.pressure_drop_derivative(np.array([0.0, 1e-4])) >= 0)
+
+
+def test_a_steep_law_is_refused_wherever_it_sits_in_a_network():
+    from semidamp.restrictors import require_integrable_at_zero
+
+    for net in (parallel(PolynomialLaw(1e20, 3.0), SlotValve()), series(PolynomialLaw(1e20, 3.0), SlotValve())):
+        with pytest.raises(InputError) as error:
+            require_integrable_at_zero(net)
+        assert str(error.value) == (
+            "valve.exponent = 3: with a compressible fluid the law must be at most quadratic near Q = 0 (exponent "
+            "<= 2); steeper, its slope dQ/d dp at dp = 0 makes the state equation infinitely stiff there. Use an "
+            "exponent <= 2 (a rational law may add higher terms to a low one), or fluid.compressibility = 0 (the "
+            "incompressible model takes any exponent > 0).")
+    with pytest.raises(InputError, match=r"^valve.exponents = 2.5: "):
+        require_integrable_at_zero(RationalPolynomialLaw((1e9, 1e20), (2.5, 3.0)))
+
+
+@pytest.mark.parametrize(
+    ("make", "message"),
+    [
+        (lambda: Pseudosection([0.0, 1.0], [0.0, -1e-7]),
+         "valve.pseudosection_table values (m^3/(s Pa^0.5)) must be >= 0."),
+        (lambda: Pseudosection([0.0, 0.0], [0.0, 1e-7]), "valve.control_table must be strictly increasing."),
+        (lambda: RationalPolynomialLaw((1e9,), (1.0,), scale=0.0), "valve.scale = 0  is not allowed: it must be > 0."),
+        (lambda: RationalPolynomialLaw((-1.0,), (1.0,)),
+         "valve.coefficients must be finite, >= 0 with at least one > 0."),
+        (lambda: RationalPolynomialLaw((1.0,), (0.0,)),
+         "valve.exponents must all be finite and > 0 (k_j = 0 is a friction law)."),
+    ],
+)
+def test_law_messages_word_for_word(make, message):
+    with pytest.raises(InputError) as error:
+        make()
+    assert str(error.value) == message
