@@ -75,16 +75,7 @@ def baseline_solve(mapping: dict) -> tuple[np.ndarray, np.ndarray, float, float]
 
     period = 1 / exc.frequency
     sol = solve_ivp(rhs, (0, 10 * period), [0.0], method="LSODA", rtol=1e-6, dense_output=True)
-    n = 1024
-    t = 9 * period + np.arange(n) * period / n
-    force = area * sol.sol(t)[0]
-    spectrum = np.fft.rfft(force) / (n / 2)
-    cos, sin = spectrum.real[:9].copy(), -spectrum.imag[:9].copy()
-    cos[0] /= 2
-    psi = omega * (t - 9 * period)
-    rate = y_amp * np.cos(psi)
-    work = float(np.sum(force * rate) * 2 * np.pi / n)
-    return cos, sin, float(np.max(np.abs(force))), work
+    return _analyse(sol, area, period, omega, y_amp)
 
 
 def _lean_activity(activity):
@@ -132,15 +123,22 @@ def lean_baseline_solve(mapping: dict) -> tuple[np.ndarray, np.ndarray, float, f
     return _analyse(sol, area, period, omega, y_amp)
 
 
+GRID = 1024  # points of the last cycle analysed by FFT
+
+
 def _analyse(sol, area, period, omega, y_amp):
-    n = 1024
-    t = 9 * period + np.arange(n) * period / n
-    force = area * sol.sol(t)[0]
-    spectrum = np.fft.rfft(force) / (n / 2)
+    """Harmonics 0-8, peak and W_PC of the last of 10 marched cycles."""
+    t = 9 * period + np.arange(GRID) * period / GRID
+    return _spectrum(area * sol.sol(t)[0], y_amp)
+
+
+def _spectrum(force, y_amp):
+    """(cos, sin, peak, W_PC) of a force sampled on GRID uniform azimuths of y_P = Y sin psi."""
+    spectrum = np.fft.rfft(force) / (GRID / 2)
     cos, sin = spectrum.real[:9].copy(), -spectrum.imag[:9].copy()
     cos[0] /= 2
-    psi = omega * (t - 9 * period)
-    work = float(np.sum(force * y_amp * np.cos(psi)) * 2 * np.pi / n)
+    psi = np.arange(GRID) * 2 * np.pi / GRID
+    work = float(np.sum(force * y_amp * np.cos(psi)) * 2 * np.pi / GRID)
     return cos, sin, float(np.max(np.abs(force))), work
 
 
@@ -182,14 +180,7 @@ def bvp_solve(mapping: dict, tol: float) -> tuple[np.ndarray, np.ndarray, float,
     sol = solve_bvp(fun, bc, psi, quasi[None, :], fun_jac=fun_jac, tol=tol, max_nodes=200_000, bc_tol=tol)
     if not sol.success:
         raise RuntimeError(f"solve_bvp failed at tol {tol:g}: {sol.message}")
-    n = 1024
-    grid = np.arange(n) * 2 * np.pi / n
-    force = area * scale * sol.sol(grid)[0]
-    spectrum = np.fft.rfft(force) / (n / 2)
-    cos, sin = spectrum.real[:9].copy(), -spectrum.imag[:9].copy()
-    cos[0] /= 2
-    work = float(np.sum(force * y_amp * np.cos(grid)) * 2 * np.pi / n)
-    return cos, sin, float(np.max(np.abs(force))), work
+    return _spectrum(area * scale * sol.sol(np.arange(GRID) * 2 * np.pi / GRID)[0], y_amp)
 
 
 # ----------------------------------------------------------------------------- helpers

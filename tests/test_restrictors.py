@@ -21,6 +21,25 @@ DP = np.array([-8e6, -1e5, -3.0, 0.0, 1e-6, 2.5, 4e4, 1e6, 9e6])
 Q = np.array([-1e-3, -2e-5, -1e-9, 0.0, 1e-12, 3e-7, 5e-4, 2e-3])
 
 
+EVERY_RESTRICTOR = [
+    SlotValve(),
+    SlotValve(laminar=True),
+    CircularOrifice(),
+    CircularOrifice(laminar=True),
+    LaminarTurbulent(2e9, 1e13),
+    PolynomialLaw(2e9, 1.0),
+    PolynomialLaw(5e12, 2.0),
+    PolynomialLaw(1e10, 1.5),
+    Pseudosection([0.0, 0.5, 1.0, 2.0], [0.0, 1e-7, 3e-7, 5e-7], control=1.3),
+    RationalPolynomialLaw((1e9, 4e12, 1e14), (1.0, 2.0, 2.5)),
+    series(SlotValve(), CircularOrifice(), LaminarTurbulent(1e8, 1e12)),
+    parallel(SlotValve(), CircularOrifice()),
+    parallel(SlotValve(), ReliefValve(2e-5, 4e6, 8e6)),
+    ReynoldsOrifice(0.0035),
+    ReynoldsOrifice(0.0019, width=0.005),
+]
+
+
 def test_slot_valve_matches_the_orifice_equation_by_hand():
     # Eq. 28 with Table 2: Q = C_D b_V x_V sqrt(2 dp / rho)
     q = SlotValve().flow(1.0e6)
@@ -39,46 +58,13 @@ def test_circular_orifice_area_and_laminar_coefficient():
     assert s.d1 == pytest.approx(12 * 0.03 * 0.001 / (0.005 * 0.0019**3))
 
 
-@pytest.mark.parametrize(
-    "restrictor",
-    [
-        SlotValve(),
-        SlotValve(laminar=True),
-        CircularOrifice(),
-        CircularOrifice(laminar=True),
-        LaminarTurbulent(2e9, 1e13),
-        PolynomialLaw(2e9, 1.0),
-        PolynomialLaw(5e12, 2.0),
-        PolynomialLaw(1e10, 1.5),
-        Pseudosection([0.0, 0.5, 1.0, 2.0], [0.0, 1e-7, 3e-7, 5e-7], control=1.3),
-        RationalPolynomialLaw((1e9, 4e12, 1e14), (1.0, 2.0, 2.5)),
-        series(SlotValve(), CircularOrifice(), LaminarTurbulent(1e8, 1e12)),
-        parallel(SlotValve(), CircularOrifice()),
-        ReynoldsOrifice(0.0035),
-        ReynoldsOrifice(0.0019, width=0.005),
-    ],
-    ids=lambda r: type(r).__name__,
-)
+@pytest.mark.parametrize("restrictor", [r for r in EVERY_RESTRICTOR if r.has_pressure_drop],
+                         ids=lambda r: type(r).__name__)
 def test_flow_and_pressure_drop_are_inverse(restrictor):
     assert np.allclose(restrictor.pressure_drop(restrictor.flow(DP)), DP, rtol=1e-12, atol=1e-12)
     assert np.allclose(restrictor.flow(restrictor.pressure_drop(Q)), Q, rtol=1e-12, atol=1e-22)
     # directional law: odd in dp
     assert np.array_equal(restrictor.flow(-DP), -restrictor.flow(DP))
-
-
-@pytest.mark.parametrize(
-    "restrictor",
-    [SlotValve(laminar=True), CircularOrifice(), PolynomialLaw(1e10, 1.5),
-     RationalPolynomialLaw((1e9, 4e12), (1.0, 2.0)), series(SlotValve(), CircularOrifice()),
-     parallel(SlotValve(), ReliefValve(2e-5, 4e6, 8e6)), ReynoldsOrifice(0.0035),
-     ReynoldsOrifice(0.0019, width=0.005)],
-    ids=lambda r: type(r).__name__,
-)
-def test_flow_derivative_matches_central_differences(restrictor):
-    dp = np.array([-7e6, -2e5, 3e3, 5e6, 6.5e6])
-    h = 1e-6 * np.abs(dp)
-    fd = (restrictor.flow(dp + h) - restrictor.flow(dp - h)) / (2 * h)
-    assert np.allclose(restrictor.flow_derivative(dp), fd, rtol=1e-6)
 
 
 def test_turbulent_slope_is_infinite_at_zero_and_laminar_term_bounds_it():
@@ -182,25 +168,6 @@ def test_a_reynolds_orifice_modulates_its_diameter_and_a_reynolds_slot_its_openi
     slot = sd.load_case({"valve": {"transition": "reynolds"}})
     assert orifice.valve.parameter == "diameter" and slot.valve.parameter == "opening"
     assert sd.solve(orifice).peak_force > 0
-
-
-EVERY_RESTRICTOR = [
-    SlotValve(),
-    SlotValve(laminar=True),
-    CircularOrifice(),
-    CircularOrifice(laminar=True),
-    LaminarTurbulent(2e9, 1e13),
-    PolynomialLaw(2e9, 1.0),
-    PolynomialLaw(5e12, 2.0),
-    PolynomialLaw(1e10, 1.5),
-    Pseudosection([0.0, 0.5, 1.0, 2.0], [0.0, 1e-7, 3e-7, 5e-7], control=1.3),
-    RationalPolynomialLaw((1e9, 4e12, 1e14), (1.0, 2.0, 2.5)),
-    series(SlotValve(), CircularOrifice(), LaminarTurbulent(1e8, 1e12)),
-    parallel(SlotValve(), CircularOrifice()),
-    parallel(SlotValve(), ReliefValve(2e-5, 4e6, 8e6)),
-    ReynoldsOrifice(0.0035),
-    ReynoldsOrifice(0.0019, width=0.005),
-]
 
 
 @pytest.mark.parametrize("restrictor", EVERY_RESTRICTOR, ids=lambda r: type(r).__name__)

@@ -61,8 +61,9 @@ class HarmonicSeries:
         return out
 
     def packed(self) -> np.ndarray:
-        """[n, mean, cos_1..n, sin_1..n] for :func:`semidamp.models.rotor_kernel.series`."""
-        return np.array([self.orders, self.mean, *self.cos, *self.sin], dtype=float)
+        """The series in the layout of a packed multiharmonic motion, [0, mean, n, cos_1..n,
+        sin_1..n], which :func:`semidamp.models.components.excitation` evaluates."""
+        return np.array([0.0, self.mean, self.orders, *self.cos, *self.sin], dtype=float)
 
     def complex_amplitudes(self) -> np.ndarray:
         """m_n with value = Re sum_n m_n e^{i n psi}: m_0 = mean, m_n = cos_n - i sin_n."""

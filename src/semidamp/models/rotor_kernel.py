@@ -26,8 +26,9 @@ from semidamp.models.kernels import INNER, jacobian_kernel, rhs_kernel, transiti
 #: Where the damper's header keeps the offset of the rotor block.
 H_OFF_ROTOR = 49
 
-# the rotor block: scalars, then the harmonic series (mean, cos[1..n], sin[1..n]) of the lag
-# moment (N m), the flap angle (rad) and the in-plane aerodynamic root force (N)
+# the rotor block: scalars, then the harmonic series of the lag moment (N m), the flap angle (rad)
+# and the in-plane aerodynamic root force (N), each packed as a multiharmonic motion is
+# (components.excitation evaluates them, with their azimuth derivative)
 (R_INERTIA, R_DAMPING, R_STIFFNESS, R_ARM, R_OMEGA, R_FIRST_MOMENT, R_MASS, R_OFFSET, R_N_MOMENT, R_N_FLAP,
  R_N_FORCE, R_OFF_MOMENT, R_OFF_FLAP, R_OFF_FORCE) = range(14)
 R_HEADER = 14
@@ -40,23 +41,6 @@ R_HEADER = 14
 SIGNAL_NAMES = dk.SIGNAL_NAMES + ("lag_angle", "lag_rate", "lag_acceleration", "lag_moment", "coriolis_moment",
                                   "shear_lag", "shear_radial", "power_aero", "power_coriolis", "power_structural")
 N_SIGNALS = len(SIGNAL_NAMES)
-
-
-@nb.njit(**INNER)
-def series(p, o, c1, s1):
-    """(value, d value / d psi) of the harmonic series at offset o: p[o] = n, then the mean,
-    cos[1..n], sin[1..n]; c1, s1 = cos, sin psi (the orders by recurrence)."""
-    n = int(p[o])
-    value = p[o + 1]
-    slope = 0.0
-    ck, sk = 1.0, 0.0
-    for k in range(1, n + 1):
-        ck, sk = ck * c1 - sk * s1, sk * c1 + ck * s1
-        a = p[o + 1 + k]
-        b = p[o + 1 + n + k]
-        value += a * ck + b * sk
-        slope += k * (b * ck - a * sk)
-    return value, slope
 
 
 @nb.njit(**INNER)
@@ -79,10 +63,10 @@ def damper_force(x, p, rate):
 def _moments(psi, c, s, p):
     """(aerodynamic lag moment, Coriolis moment) in N m at psi."""
     o = int(p[H_OFF_ROTOR])
-    moment, _ = series(p, o + int(p[o + R_OFF_MOMENT]), c, s)
+    moment, _ = cp.excitation(psi, c, s, p, o + int(p[o + R_OFF_MOMENT]))
     coriolis = 0.0
     if int(p[o + R_N_FLAP]) >= 0:
-        beta, beta_rate = series(p, o + int(p[o + R_OFF_FLAP]), c, s)
+        beta, beta_rate = cp.excitation(psi, c, s, p, o + int(p[o + R_OFF_FLAP]))
         coriolis = -2.0 * p[o + R_INERTIA] * p[o + R_OMEGA] ** 2 * beta * beta_rate
     return moment, coriolis
 
@@ -161,7 +145,7 @@ def signals(psi, c, s, x, mode, p, out):
     zeta, zeta_rate = x[i], x[i + 1]
     lag_force = 0.0
     if int(p[o + R_N_FORCE]) >= 0:
-        lag_force, _ = series(p, o + int(p[o + R_OFF_FORCE]), c, s)
+        lag_force, _ = cp.excitation(psi, c, s, p, o + int(p[o + R_OFF_FORCE]))
     first = p[o + R_FIRST_MOMENT]
     out[S_ZETA] = zeta
     out[S_ZETA_RATE] = zeta_rate * omega
