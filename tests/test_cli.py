@@ -136,3 +136,18 @@ def test_optimize_takes_rotor_problems(tmp_path, capsys):
     data = json.loads(out)
     assert data["feasible"] is True and data["lag_damping_ratio"] >= 0.13
     assert data["damper_peak_force"] > 0 and "aperture" in data["design"]
+
+
+def test_an_unstable_lag_mode_is_reported_and_exits_1(monkeypatch, capsys):
+    # a passive damper cannot make the isolated blade unstable; the report path is checked with a
+    # lag mode replaced by a growing one
+    from semidamp.models.rotor import LagMode
+    from semidamp.rotor import RotorResult
+
+    growing = LagMode(complex(0.0, 1.05), complex(0.05, 4.7), -0.0106, 0.25, False)
+    monkeypatch.setattr(RotorResult, "lag_mode", property(lambda self: growing))
+    code, out, err = run(capsys, "rotor")
+    assert code == 1
+    assert "UNSTABLE" in out
+    assert err.strip() == ("semidamp: the lag mode is unstable: Floquet multiplier |lambda| = 1.050000 >= 1, so the "
+                           "periodic orbit is not what the rotor settles to.")
