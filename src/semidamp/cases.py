@@ -319,6 +319,9 @@ def validate_mapping(mapping: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
             raise InputError(f"[{table}] must be a table of keys, got {content!r}.")
         keys = SCHEMA[table]
         for key, value in content.items():
+            if key in SUBTABLES.get(table, ()):  # a sub-table given as a value
+                raise InputError(f"{table}.{key} must be a table of keys ([{table}.{key}] in TOML), got "
+                                 f"{shown(value)}.")
             if key not in keys:
                 names = list(keys) + [f"[{table}.{sub}]" for sub in SUBTABLES.get(table, ())]
                 near = suggest(key, list(keys) + list(SUBTABLES.get(table, ())))
@@ -740,8 +743,6 @@ def load_case(source: str | Path | Mapping[str, Any] | None = None, name: str | 
 def build_rotor(spec) -> Rotor | None:
     """The rotor of a case with a [rotor] table (or any of its sub-tables), else None."""
     if not any(table == "rotor" or table.startswith("rotor.") for table in spec):
-        if "rotor.blade" in spec:
-            raise InputError("[[rotor.blade]] needs a [rotor] table.")
         return None
     if "excitation" in spec:
         raise InputError("a [rotor] case moves the damper by the blade's lag motion: remove the [excitation] table "
