@@ -200,6 +200,18 @@ def timed(function, repeats: int) -> tuple[float, object]:
     return statistics.median(times), out
 
 
+def measure(method, cases, refs, repeats: int) -> tuple[float, list[float], list[float]]:
+    """(median seconds, harmonic errors, W_PC errors) of ``method(case)`` over the cases."""
+    times, errs, werrs = [], [], []
+    for c, ref in zip(cases, refs, strict=True):
+        seconds, out = timed(lambda c=c: method(c), repeats)
+        times.append(seconds)
+        e, w = errors(*out, ref)
+        errs.append(e)
+        werrs.append(w)
+    return statistics.median(times), errs, werrs
+
+
 def row(label: str, seconds: float, baseline: float, error: float, work_error: float, old: float) -> str:
     return (f"| {label:<44} | {seconds * 1e3:10.3f} | {1 / seconds:10.0f} | {baseline / seconds:8.1f}x "
             f"| {error:9.1e} | {work_error:9.1e} | {old / seconds:8.0f}x |")
@@ -235,41 +247,20 @@ def main() -> None:
     refs = [TimeMarching(rtol=1e-12, tolerance=1e-12).solve(sd.load_case(c).model()).summary(8) for c in cases]
 
     print("baseline (solve_ivp LSODA rtol 1e-6, 10 cycles) ...", flush=True)
-    base_times, base_err, base_werr = [], [], []
-    for c, ref in zip(cases, refs, strict=True):
-        seconds, out = timed(lambda c=c: baseline_solve(c), 1)
-        base_times.append(seconds)
-        e, w = errors(*out, ref)
-        base_err.append(e)
-        base_werr.append(w)
-    old_baseline = statistics.median(base_times)
-
+    old_baseline, base_err, base_werr = measure(baseline_solve, cases, refs, 1)
     print("lean baseline (math, atol scaled, LSODA rtol 1e-6, 10 cycles) ...", flush=True)
-    lean_times, lean_err, lean_werr = [], [], []
-    for c, ref in zip(cases, refs, strict=True):
-        seconds, out = timed(lambda c=c: lean_baseline_solve(c), 3)
-        lean_times.append(seconds)
-        e, w = errors(*out, ref)
-        lean_err.append(e)
-        lean_werr.append(w)
-    baseline = statistics.median(lean_times)
+    baseline, lean_err, lean_werr = measure(lean_baseline_solve, cases, refs, 3)
 
     print("peer (solve_bvp periodic collocation, analytic Jacobian) ...", flush=True)
     bvp = {}
     for tol in (1e-3, 1e-4, 1e-5, 1e-6):
-        times, errs, werrs = [], [], []
-        for c, ref in zip(cases, refs, strict=True):
-            try:
-                seconds, out = timed(lambda c=c, tol=tol: bvp_solve(c, tol), 1)
-            except RuntimeError:
-                times, errs = [float("nan")], [float("nan")]
-                break
-            times.append(seconds)
-            e, w = errors(*out, ref)
-            errs.append(e)
-            werrs.append(w)
-        bvp[tol] = (statistics.median(times), max(errs), max(werrs) if werrs else float("nan"))
-        if max(errs) <= 1e-6:
+        try:
+            seconds, errs, werrs = measure(lambda c, tol=tol: bvp_solve(c, tol), cases, refs, 1)
+            bvp[tol] = (seconds, max(errs), max(werrs))
+        except RuntimeError:
+            bvp[tol] = (float("nan"), float("nan"), float("nan"))
+            continue
+        if bvp[tol][1] <= 1e-6:
             break
 
     print("\n## One case at a time (ratios against the lean baseline; the old baseline's in the last column)\n")
