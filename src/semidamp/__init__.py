@@ -70,6 +70,11 @@ _PUBLIC = {
     "Shooting": "semidamp.solvers",
     "TimeMarching": "semidamp.solvers",
     "ActiveValve": "semidamp.valve",
+    "Record": "semidamp.rig",
+    "read_record": "semidamp.rig",
+    "FitResult": "semidamp.studies.fit",
+    "fit": "semidamp.studies.fit",
+    "load_fit": "semidamp.studies.fit",
 }
 
 

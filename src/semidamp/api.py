@@ -114,6 +114,19 @@ class Result:
         return plotting.plot_result(self, **kwargs)
 
 
+def atomic_write_bytes(path: str | Path, data: bytes) -> None:
+    """Write ``data`` next to ``path`` and rename it into place: never a half-written file."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent or ".")
+    try:
+        with os.fdopen(fd, "wb") as handle:
+            handle.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
 def atomic_write_rows(path: str | Path, header: list[str], rows: Iterable[Iterable[Any]]) -> None:
     """Write a CSV next to ``path`` and rename it into place: never a half-written file."""
     path = Path(path)

@@ -68,7 +68,47 @@ def build_parser() -> argparse.ArgumentParser:
     rotor.add_argument("--json", action="store_true", help="print one JSON object (SI units, angles in rad)")
     rotor.add_argument("--csv", metavar="FILE", help="write zeta, F_D, the root shears, ... on an azimuth grid")
     rotor.add_argument("--plot", metavar="FILE", help="write a figure (PNG, SVG or PDF by extension)")
+    fit = commands.add_parser("fit", help="identify damper parameters from test-rig records (force against "
+                                          "displacement under periodic stroking)")
+    fit.add_argument("fit_file", metavar="FIT.toml", help="fit file (TOML): case, [[test]] records, [parameters]")
+    fit.add_argument("--json", action="store_true", help="print the report as one JSON object")
+    fit.add_argument("--out", metavar="DIR", help="output folder (default: ./<fit file name>-fit)")
+    fit.add_argument("--quiet", action="store_true", help="no progress bar")
     return parser
+
+
+def format_fit(result) -> str:
+    lines = [f"fit                {'converged' if result.converged else 'NOT CONVERGED'}: {result.message} "
+             f"({result.evaluations} evaluations, {len(result.starts)} start{'s' if len(result.starts) > 1 else ''})",
+             "parameter                          value          std. error     95 % interval"]
+    for p, v, s, (lo, hi) in zip(result.problem.parameters, result.values, result.stderr, result.ci95, strict=True):
+        lines.append(f"  {p.key:<32} {v:<14.7g} {s:<14.3g} [{lo:.6g}, {hi:.6g}]")
+    lines.append(f"rms force error    {result.rms_error:.4g} N over {len(result.per_test)} tests")
+    for t in result.per_test:
+        dropped = f", {t['cycles_dropped']} start-up cycles dropped" if t["cycles_dropped"] else ""
+        lines.append(f"  {t['name']:<32} {t['rms_error_N']:10.4g} N ({100 * t['relative_rms_error']:.2f} % of peak)"
+                     f"; {t['cycles_used']} cycle{'s' if t['cycles_used'] > 1 else ''}{dropped}")
+    for warning in result.warnings:
+        lines.append(f"warning            {warning}")
+    return "\n".join(lines)
+
+
+def run_fit(args: argparse.Namespace) -> int:
+    from semidamp.studies.fit import fit, load_fit, write_fit
+
+    out = Path(args.out) if args.out else Path(f"{Path(args.fit_file).stem}-fit")
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out}: this is a file, not a folder.")
+    problem = load_fit(args.fit_file)
+    result = fit(problem, progress=not args.quiet)
+    write_fit(result, out)
+    print(json.dumps(result.to_dict(), indent=2) if args.json else format_fit(result))
+    print(f"written            {out}/fitted_case.toml, fit_report.json and a figure per test", file=sys.stderr)
+    if not result.converged:
+        print(f"semidamp: the fit did not converge ({result.message}); the best point found is reported and "
+              "written. Raise fit.max_evaluations or add starts.", file=sys.stderr)
+        return EXIT_POINTS_FAILED
+    return 0
 
 
 def format_rotor(result) -> str:
@@ -319,7 +359,8 @@ def run_optimize(args: argparse.Namespace) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     commands = {"solve": run_solve, "reproduce": run_reproduce, "sweep": run_sweep, "optimize": run_optimize,
-                "rotor": run_rotor, "control": run_control, "showcase": run_showcase}
+                "rotor": run_rotor, "control": run_control, "showcase": run_showcase,
+                "fit": run_fit}
     try:
         return commands[args.command](args)
     except InputError as exc:

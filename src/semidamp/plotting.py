@@ -705,3 +705,45 @@ def plot_control(history) -> Figure:
     fig.suptitle(f"semi-active HHC, {history.attrs['estimation']} T-matrix, relaxation "
                  f"{history.attrs['relaxation']:g}")
     return fig
+
+
+def plot_fit_test(fit_result, test: int, points: int = POINTS) -> Figure:
+    """One test of a fit (:func:`semidamp.studies.fit.fit`): the measured cycle (points) against
+    the fitted model (lines) as force-displacement and force-velocity loops, and the force
+    residual over azimuth with the record's cycle-to-cycle scatter."""
+    problem = fit_result.problem
+    record = problem.tests[test].record
+    result = fit_result.results[test]
+    g = result.solution.grid(points)
+    mean, cos, sin = record.stroke()
+    k = np.arange(1, cos.size + 1)
+    psi = record.azimuth
+    rate = np.sum(k[:, None] * (sin[:, None] * np.cos(np.outer(k, psi)) - cos[:, None] * np.sin(np.outer(k, psi))),
+                  axis=0)
+    measured_velocity = 2.0 * np.pi * record.frequency * rate  # the stroke's series, differentiated
+    residual = fit_result.forces[test] - record.force
+    fig = Figure(figsize=(12, 4.2), layout="constrained")
+    ax_x, ax_v, ax_r = fig.subplots(1, 3)
+    style = {"s": 6, "color": "0.45", "label": "measured", "zorder": 1}
+    ax_x.scatter(1e3 * record.displacement, record.force, **style)
+    ax_x.plot(1e3 * g["displacement"], g["force"], color="C0", label="fitted", zorder=2)
+    ax_x.set(xlabel=DISPLACEMENT_MM, ylabel=FORCE, title="force-displacement")
+    ax_v.scatter(measured_velocity, record.force, **style)
+    ax_v.plot(g["velocity"], g["force"], color="C0", label="fitted", zorder=2)
+    ax_v.set(xlabel=VELOCITY, ylabel=FORCE, title="force-velocity")
+    order = np.argsort(psi)
+    ax_r.plot(np.degrees(psi[order]), residual[order], color="C3", lw=1.0)
+    if record.force_scatter > 0.0:
+        ax_r.axhspan(-record.force_scatter, record.force_scatter, color="0.85", label="cycle-to-cycle scatter")
+        ax_r.legend(loc="upper right", fontsize=8)
+    ax_r.axhline(0.0, color="0.3", lw=0.6)
+    ax_r.set(xlabel=AZIMUTH, ylabel=r"fitted $-$ measured force [N]", xlim=(0, 360), title="residual")
+    ax_r.set_xticks(np.arange(0, 361, 90))
+    for ax in (ax_x, ax_v):
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper left", fontsize=8)
+    ax_r.grid(alpha=0.3)
+    rms = float(np.sqrt(np.mean(residual ** 2)))
+    fig.suptitle(f"{record.name} at {record.frequency:.4g} Hz: rms error {rms:.4g} N "
+                 f"({100 * rms / np.max(np.abs(record.force)):.2f} % of the peak)")
+    return fig
