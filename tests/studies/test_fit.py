@@ -101,6 +101,24 @@ def test_a_product_only_pair_is_flagged_as_not_identifiable(tmp_path):
     assert report["parameters"]["valve.opening"]["stderr"] is None
 
 
+def test_a_test_that_would_separate_air_from_the_liquid_s_modulus_is_suggested(tmp_path):
+    # one test at one charge pressure: the air fraction and the liquid's modulus are barely
+    # separable; a test at another charge pressure spans other pressures and separates them
+    truth = {"damper": {"model": "two-chamber", "charge_pressure": 3e6},
+             "fluid": {"air_fraction": 0.02, "bulk_modulus": 1.5e9}}
+    case = load_case({**truth, "excitation": {"amplitude": 0.005, "frequency": 3.0}})
+    write_azimuth_record(tmp_path / "rig.csv", case, noise=0.01)
+    path = tmp_path / "fit.toml"
+    path.write_text('case = {damper = {model = "two-chamber", charge_pressure = 3e6}}\n'
+                    '[[test]]\nfile = "rig.csv"\nfrequency = 3.0\n[parameters]\n'
+                    '"fluid.air_fraction" = {initial = 0.01, bounds = [0.001, 0.1]}\n'
+                    '"fluid.bulk_modulus" = {initial = 1e9, bounds = [3e8, 3e9]}\n')
+    result = fit(path)
+    warning = " ".join(result.warnings)
+    assert "poorly determined" in warning or "not identifiable" in warning
+    assert "a charge pressure of 1.5 MPa would" in warning
+
+
 def test_a_record_with_a_start_up_transient_is_fitted_without_it(tmp_path):
     case = load_case({**TRUTH, "excitation": {"amplitude": 0.01, "frequency": 3.0}})
     write_time_record(tmp_path / "rig.csv", case)

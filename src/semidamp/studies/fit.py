@@ -87,6 +87,9 @@ KNOWN_PAIRS: list[tuple[set[str], set[str], str]] = [
 #: A singular value below this fraction of the largest marks a combination the data cannot separate.
 IDENTIFIABLE_RATIO = 1e-3
 
+#: A parameter whose standard error is above this fraction of its value is reported as poorly determined.
+POORLY_DETERMINED = 0.25
+
 #: Forward-difference step in the scaled parameters ([0, 1]); with solutions at rtol 1e-10 it
 #: balances the truncation error (about the step) against the solver's noise (rtol / step).
 STEP = 1e-5
@@ -698,6 +701,8 @@ def _combination(keys: list[str], vector: np.ndarray) -> str:
             what = "product" if a * b < 0 else "ratio"
             return f"only the {what} of {keys[0]} and {keys[1]}"
         return f"only {keys[0]} x {keys[1]}^{-b / a:.3g}"
+    if len(keys) == 1:
+        return f"nothing of {keys[0]}: changing it leaves the force as it is"
     return "only one combination of " + ", ".join(keys)
 
 
@@ -708,8 +713,10 @@ def _warnings(problem: FitProblem, evaluator: _Evaluator, u, values, stderr, sin
         if x <= 1e-6 or x >= 1.0 - 1e-6:
             warnings.append(f"{p.key} = {v:.6g} is at its bound [{p.low:g}, {p.high:g}]: the best fit may lie "
                             "beyond it, and its interval means little; widen the bounds.")
-        elif v != 0.0 and s > 0.5 * abs(v):
-            warnings.append(f"{p.key} is poorly determined: standard error {s:.3g} against the value {v:.6g}.")
+        elif v != 0.0 and POORLY_DETERMINED * abs(v) < s < np.inf:
+            ratio = singular[-1] / singular[0] if singular.size and singular[0] > 0.0 else 0.0
+            warnings.append(f"{p.key} is poorly determined: standard error {s:.3g} against the value {v:.6g}. "
+                            + _suggest_test(problem, evaluator, u, relative, ratio, "determine it better"))
     if singular.size and singular[0] > 0.0:
         for i in range(singular.size):
             if singular[i] >= IDENTIFIABLE_RATIO * singular[0]:
@@ -721,7 +728,8 @@ def _warnings(problem: FitProblem, evaluator: _Evaluator, u, values, stderr, sin
                     f"(singular value {singular[i]:.2g}, {singular[i] / singular[0]:.1e} of the largest).")
             advice = _known_advice(names)
             if advice is None:
-                advice = _suggest_test(problem, evaluator, u, relative, singular[i] / singular[0])
+                what = "separate them" if len(names) > 1 else "determine it"
+                advice = _suggest_test(problem, evaluator, u, relative, singular[i] / singular[0], what)
             warnings.append(f"{text} {advice}")
     return warnings
 
@@ -736,7 +744,8 @@ def _known_advice(names: list[str]) -> str | None:
     return None
 
 
-def _suggest_test(problem: FitProblem, evaluator: _Evaluator, u, relative, ratio: float) -> str:
+def _suggest_test(problem: FitProblem, evaluator: _Evaluator, u, relative, ratio: float,
+                  what: str = "separate them") -> str:
     """The harmonic stroking test (another amplitude, frequency or charge pressure) that best
     separates the parameters: the one that most raises the smallest singular value."""
     candidates = []
@@ -762,12 +771,12 @@ def _suggest_test(problem: FitProblem, evaluator: _Evaluator, u, relative, ratio
         if singular[0] > 0.0 and singular[-1] / singular[0] > best_ratio:
             best, best_ratio = candidate, singular[-1] / singular[0]
     if best is None or best_ratio < 3.0 * ratio:
-        return ("No stroking test at half or twice the tests' amplitudes and frequencies separates them: fix one "
-                "of them from other data.")
+        return (f"No stroking test at half or twice the tests' amplitudes and frequencies would {what}: fix "
+                "it from other data.")
     where = f"{1e3 * best['amplitude']:.3g} mm at {best['frequency']:.3g} Hz"
     if "charge_pressure" in best:
         where += f" and a charge pressure of {best['charge_pressure'] / 1e6:.3g} MPa"
-    return (f"A test with a stroke of {where} would separate them (the smallest relative singular value rises "
+    return (f"A test with a stroke of {where} would {what} (the smallest relative singular value rises "
             f"from {ratio:.1e} to {best_ratio:.1e}).")
 
 
