@@ -235,3 +235,27 @@ def test_cli_a_fit_that_does_not_converge_exits_3_with_its_best_point(tmp_path, 
     fitted = load_case(out / "fitted_case.toml")  # and written as a case
     assert fitted.fluid.compressibility == pytest.approx(1 / report["parameters"]["fluid.bulk_modulus"]["value"])
     assert fitted.valve.restrictor.opening == report["parameters"]["valve.opening"]["value"]
+
+
+@pytest.mark.parametrize(("base", "truth", "parameters", "strokes"), [
+    ({"damper": {"model": "two-chamber"}},
+     {"damper": {"model": "two-chamber", "leakage": 2e-11}, "friction": {"coulomb": 500.0}},
+     {"damper.leakage": (1e-11, [1e-13, 1e-9]), "friction.coulomb": (200.0, [0.0, 2000.0])},
+     ((0.003, 3.0), (0.005, 1.5), (0.005, 4.5))),
+    ({"relief": {"max_area": 2e-5, "full_open_pressure": 8e6, "crack_pressure": 3e6}},
+     {"relief": {"max_area": 2e-5, "full_open_pressure": 8e6, "crack_pressure": 4e6}},
+     {"relief.crack_pressure": (3e6, [1e6, 7e6])},
+     ((0.01, 3.0), (0.015, 4.5))),
+])
+def test_the_real_damper_s_parameters_are_fitted_back(tmp_path, base, truth, parameters, strokes):
+    for n, (amplitude, frequency) in enumerate(strokes):
+        case = load_case({**truth, "excitation": {"amplitude": amplitude, "frequency": frequency}})
+        write_azimuth_record(tmp_path / f"rig{n}.csv", case)
+    problem = {"case": base, "test": [{"file": str(tmp_path / f"rig{n}.csv"), "frequency": f}
+                                      for n, (_, f) in enumerate(strokes)],
+               "parameters": {k: {"initial": v, "bounds": b} for k, (v, b) in parameters.items()}}
+    result = fit(problem)
+    assert result.converged and not result.warnings
+    for key in parameters:
+        table, name = key.split(".")
+        assert result.parameters[key] == pytest.approx(truth[table][name], rel=1e-6)
