@@ -288,8 +288,9 @@ class _NoBar:
         pass
 
 
-def progress_bar(total: int, enabled: bool, unit: str = "case"):
-    """A tqdm bar (rate and time left) on a terminal when asked for; a silent stand-in otherwise."""
+def progress_bar(total: int | None, enabled: bool, unit: str = "case"):
+    """A tqdm bar (rate and time left; a count and rate when ``total`` is None) on a terminal when
+    asked for; a silent stand-in otherwise."""
     if not enabled or not sys.stderr.isatty():
         return _NoBar()
     from tqdm import tqdm

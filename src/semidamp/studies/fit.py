@@ -606,10 +606,7 @@ def fit(problem: FitProblem | Mapping | str | Path, progress: bool = False) -> F
 def _progress(enabled: bool):
     from semidamp.api import progress_bar
 
-    bar = progress_bar(1, enabled, unit="evaluation")
-    if hasattr(bar, "total"):
-        bar.total = None  # the number of evaluations is not known in advance
-    return bar
+    return progress_bar(None, enabled, unit=" evaluations")  # how many is not known in advance
 
 
 def _finish(problem: FitProblem, evaluator: _Evaluator, u: np.ndarray, converged: bool, message: str,
