@@ -90,6 +90,9 @@ IDENTIFIABLE_RATIO = 1e-3
 #: A parameter whose standard error is above this fraction of its value is reported as poorly determined.
 POORLY_DETERMINED = 0.25
 
+#: Parameter points whose solutions are kept (a Jacobian needs the point and one per parameter).
+CACHE_SIZE = 64
+
 #: Forward-difference step in the scaled parameters ([0, 1]); with solutions at rtol 1e-10 it
 #: balances the truncation error (about the step) against the solver's noise (rtol / step).
 STEP = 1e-5
@@ -441,7 +444,10 @@ class _Evaluator:
                 self.cache[np.asarray(u).tobytes()] = _Evaluation(None, None, None, failed.get(i, str(bad)))
                 continue
             self.cache[np.asarray(u).tobytes()] = self._residual(outcome)
-        return [self.cache[np.asarray(u).tobytes()] for u in points]
+        found = [self.cache[np.asarray(u).tobytes()] for u in points]
+        while len(self.cache) > CACHE_SIZE:  # the solutions are kept for the last points only
+            self.cache.pop(next(iter(self.cache)))
+        return found
 
     def _residual(self, results: list) -> _Evaluation:
         pieces, forces, sizes = [], [], []
