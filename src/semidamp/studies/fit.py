@@ -396,11 +396,12 @@ class _Evaluator:
     def values(self, u: np.ndarray) -> list[float]:
         return [p.from_unit(x) for p, x in zip(self.problem.parameters, u, strict=True)]
 
-    def cases(self, u: np.ndarray, tests: Sequence[Test] | None = None):
+    def cases(self, u: np.ndarray) -> list:
+        """The cases of every test at the scaled parameters ``u``."""
         mapping_of = self.problem.case_mapping
         values = self.values(u)
         out = []
-        for test in tests or self.problem.tests:
+        for test in self.problem.tests:
             mapping = mapping_of(values, test)
             mapping.setdefault("output", {})["harmonics"] = max(8, self.orders)
             out.append(load_case(mapping, name=test.name))
