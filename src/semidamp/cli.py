@@ -74,7 +74,21 @@ def build_parser() -> argparse.ArgumentParser:
     fit.add_argument("--json", action="store_true", help="print the report as one JSON object")
     fit.add_argument("--out", metavar="DIR", help="output folder (default: ./<fit file name>-fit)")
     fit.add_argument("--quiet", action="store_true", help="no progress bar")
+    explore = commands.add_parser("explore", help="design a valve schedule by hand, live, in the browser")
+    explore.add_argument("case", nargs="?", help="case file (TOML); omitted: Table 2 (a [rotor] case adds the lag "
+                                                 "moment, hub loads and lag damping)")
+    explore.add_argument("--port", type=int, default=5006, help="port on 127.0.0.1 (default 5006)")
+    explore.add_argument("--no-browser", action="store_true", help="do not open a browser")
     return parser
+
+
+def run_explore(args: argparse.Namespace) -> int:
+    from semidamp.explore import serve
+
+    if not 0 < args.port < 65536:
+        raise InputError(f"--port {args.port}: must be in 1..65535.")
+    serve(args.case, port=args.port, open_browser=not args.no_browser)
+    return 0
 
 
 def format_fit(result) -> str:
@@ -360,7 +374,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     commands = {"solve": run_solve, "reproduce": run_reproduce, "sweep": run_sweep, "optimize": run_optimize,
                 "rotor": run_rotor, "control": run_control, "showcase": run_showcase,
-                "fit": run_fit}
+                "fit": run_fit, "explore": run_explore}
     try:
         return commands[args.command](args)
     except InputError as exc:
