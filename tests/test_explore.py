@@ -266,3 +266,15 @@ def test_a_bad_case_file_stops_explore_before_it_serves(tmp_path, capsys):
     case.write_text("[valve]\nopening = -1.0\n")
     assert main(["explore", str(case), "--no-browser", "--port", str(_free_port())]) == 2
     assert "valve.opening" in capsys.readouterr().err
+
+
+def test_a_case_s_own_schedule_is_where_the_page_starts_and_reset_goes_passive():
+    base = {"activity": {"kind": "harmonic", "order": 3, "amplitude": 0.25, "phase_deg": 90.0}}
+    page = Explorer(Document(), base)
+    assert page.controls.family == "harmonic" and page.widgets["amplitude"].value == 0.25
+    assert page.view.peak_force == sd.solve(load_case(base)).summary.peak_force
+    page.reset()
+    assert page.controls.family == "passive" and page.view.peak_force == page.passive.peak_force
+    multi = controls_from_case({"activity": {"kind": "multiharmonic", "cos": [0.0, 0.1], "sin": [0.05]}},
+                               schedule=True)
+    assert multi.family == "multiharmonic" and multi.cos[:2] == [0.0, 0.1] and multi.sin[0] == 0.05

@@ -60,8 +60,10 @@ class Controls:
     lag_sin: list[float] | None = None
 
 
-def controls_from_case(mapping: Mapping[str, Any]) -> Controls:
-    """The controls of a base case, with its valve schedule set to passive."""
+def controls_from_case(mapping: Mapping[str, Any], schedule: bool = False) -> Controls:
+    """The controls of a base case: its valve schedule when ``schedule`` and the page has
+    controls for it (Eq. 30 harmonic, normalized multiharmonic up to order 6, piecewise on the
+    page's 45 deg grid), else passive."""
     spec = load_case(copy.deepcopy(dict(mapping))).mapping
 
     def value(table, key):
@@ -90,7 +92,25 @@ def controls_from_case(mapping: Mapping[str, Any]) -> Controls:
     elif value("excitation", "kind") == "harmonic":
         controls.stroke_mm = 1e3 * value("excitation", "amplitude")
         controls.frequency_hz = float(value("excitation", "frequency"))
+    if schedule:
+        _schedule_controls(controls, spec.get("activity", {}))
     return controls
+
+
+def _schedule_controls(controls: Controls, activity: Mapping[str, Any]) -> None:
+    """Set the schedule controls from a case's [activity], where the page can show it."""
+    kind = activity.get("kind", "constant")
+    if kind == "harmonic" and activity.get("phase_convention", "eq30") == "eq30":
+        controls.family, controls.order = "harmonic", int(activity["order"])
+        controls.amplitude, controls.phase_deg = float(activity["amplitude"]), float(activity.get("phase_deg", 0.0))
+    elif (kind == "multiharmonic" and activity.get("form", "normalized") == "normalized" and "amplitude" not in activity
+          and max(len(activity.get("cos", [])), len(activity.get("sin", []))) <= ORDERS):
+        controls.family = "multiharmonic"
+        controls.cos = [float(c) for c in (list(activity.get("cos", [])) + [0.0] * ORDERS)[:ORDERS]]
+        controls.sin = [float(c) for c in (list(activity.get("sin", [])) + [0.0] * ORDERS)[:ORDERS]]
+    elif kind == "piecewise" and [float(a) for a in activity["azimuth_deg"]] == [float(a) for a in PIECEWISE_DEG]:
+        controls.family = "piecewise"
+        controls.points = [float(v) for v in activity["perturbation"][:-1]]
 
 
 def case_mapping(base: Mapping[str, Any], controls: Controls) -> dict:
@@ -297,12 +317,11 @@ class Explorer:
 
         self.doc = doc
         self.base = copy.deepcopy(dict(base))
-        self.initial = controls_from_case(self.base)
-        self.controls = copy.deepcopy(self.initial)
+        self.initial = controls_from_case(self.base)  # what reset returns to: the passive case
+        self.controls = controls_from_case(self.base, schedule=True)  # the case's own schedule, if the page has it
         self.passive = evaluate(case_mapping(self.base, self.initial))
         self.view: View | None = None
-        self.busy = False
-        self.pending = False
+        self.busy = False  # set while reset() moves the widgets: one solve at its end, not one per widget
         self.curve = ColumnDataSource(self._curve_data(self.passive))
         self.passive_curve = ColumnDataSource(self._curve_data(self.passive))
         # one source for the bars and the Argand points: one message to the browser per redraw
@@ -354,7 +373,7 @@ class Explorer:
         from bokeh.models import Button, CustomJS, Div, HoverTool, LabelSet, LinearAxis, Range1d, Segment, Select
         from bokeh.plotting import figure
 
-        c = self.initial
+        c = self.controls
         family = Select(title="valve schedule", value=c.family, options=list(FAMILIES.items()), name="family",
                         sizing_mode="stretch_width", css_classes=["sd-family"])
         family.on_change("value", lambda attr, old, new: self.changed("family", new))
@@ -535,18 +554,14 @@ class Explorer:
             self.error.visible = True
             return
         self.view = view
-        self.doc.hold("combine")  # one message to the browser for the whole redraw, not one per change
-        try:
-            if self.error.visible:
-                self.error.update(visible=False, text="")
-            self.curve.data = self._curve_data(view)
-            self.harmonics.data = self._harmonic_data(view)
-            if view.hub is not None:
-                self.hub.data = self._hub_data(view)
-            self._set_ranges(view)
-            self.numbers.text = _numbers_html(view, self.passive)
-        finally:
-            self.doc.unhold()
+        if self.error.visible:
+            self.error.update(visible=False, text="")
+        self.curve.data = self._curve_data(view)
+        self.harmonics.data = self._harmonic_data(view)
+        if view.hub is not None:
+            self.hub.data = self._hub_data(view)
+        self._set_ranges(view)
+        self.numbers.text = _numbers_html(view, self.passive)  # last: the page's sign that the redraw is done
 
     def _set_ranges(self, view: View) -> None:
         both = (view, self.passive)
@@ -614,7 +629,7 @@ def serve(case: str | None = None, port: int = 5006, open_browser: bool = True, 
             if not file.is_absolute():
                 base["excitation"]["file"] = str((Path(case).parent / file).resolve())
     base = load_case(base).mapping if not is_rotor(base) else _rotor_mapping(base)
-    evaluate(case_mapping(base, controls_from_case(base)))  # fails here, on the terminal, if it fails
+    evaluate(case_mapping(base, controls_from_case(base, schedule=True)))  # a bad case fails here, on the terminal
     application = Application(FunctionHandler(lambda doc: build_document(doc, base)))
     try:
         server = Server({"/": application}, port=port, address=address, num_procs=1,
