@@ -125,3 +125,19 @@ def test_a_failed_case_is_a_row_not_an_exception_in_a_batch():
     assert "not converged" in batch.messages[1] and np.isnan(batch.peak_force[1])
     with pytest.raises(sd.ConvergenceError, match="max_iterations"):
         sd.solve_many(maps)
+
+
+def test_the_summary_is_kept_per_order_and_follows_a_replaced_report():
+    from dataclasses import replace
+
+    import semidamp as sd
+    from semidamp.solvers.compiled import CompiledShooting
+
+    solution = CompiledShooting(rtol=1e-8, tolerance=1e-8).solve(sd.load_case(None).model())
+    first = solution.summary(8)
+    assert solution.summary(8) is first  # the solve's own checks and its caller share one
+    assert solution.summary(4) is not first and solution.summary(4).harmonics.cos.size == 5
+    solution.report = replace(solution.report, message="replaced")
+    again = solution.summary(8)
+    assert again is not first and again.solver.message == "replaced"
+    assert again.peak_force == first.peak_force

@@ -274,10 +274,15 @@ class CompiledSolution(PeriodicSolution):
     def summary(self, orders: int = 8):
         from semidamp.analysis import damper_summary
 
+        # kept per order and report: a solve's own checks ask for it, then its caller does
+        key = (orders, id(self.report))
+        cached = self.__dict__.setdefault("_summaries", {}).get(key)
+        if cached is not None and cached[0] is self.report:
+            return cached[1]
         signals = self.signal_summary(orders)
-        if "force" not in self.system.signal_names:
-            return signals
-        return damper_summary(signals, self.model)
+        summary = signals if "force" not in self.system.signal_names else damper_summary(signals, self.model)
+        self._summaries[key] = (self.report, summary)
+        return summary
 
 
 def pack(model):

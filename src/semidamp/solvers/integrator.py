@@ -983,6 +983,7 @@ integrate_from_addresses = from_addresses_of(INTEGRATE_TYPE)
 
 
 _BACKGROUND: list = []
+_READY: list = []  # holds True once :func:`integrate` is compiled in this process
 
 
 def _cached(dispatcher, signature) -> bool:
@@ -1001,8 +1002,12 @@ def start_background_compile() -> None:
     periodic solver, so a first run takes about half as long on two cores. A warm cache,
     a child of this very mechanism or ``SEMIDAMP_NO_BACKGROUND_COMPILE`` skip it.
     """
-    if _BACKGROUND or integrate.signatures or os.environ.get("SEMIDAMP_COMPILING") or os.environ.get(
-            "SEMIDAMP_NO_BACKGROUND_COMPILE"):
+    if _READY:  # asked on every solve: Numba's ``signatures`` costs tens of microseconds a look
+        return
+    if integrate.signatures:
+        _READY.append(True)
+        return
+    if _BACKGROUND or os.environ.get("SEMIDAMP_COMPILING") or os.environ.get("SEMIDAMP_NO_BACKGROUND_COMPILE"):
         return
     with COMPILE_LOCK:
         if _BACKGROUND or integrate.signatures:
