@@ -278,3 +278,10 @@ def test_a_case_s_own_schedule_is_where_the_page_starts_and_reset_goes_passive()
     multi = controls_from_case({"activity": {"kind": "multiharmonic", "cos": [0.0, 0.1], "sin": [0.05]}},
                                schedule=True)
     assert multi.family == "multiharmonic" and multi.cos[:2] == [0.0, 0.1] and multi.sin[0] == 0.05
+
+
+def test_a_schedule_the_page_cannot_show_is_said_and_the_page_starts_passive():
+    base = {"activity": {"kind": "multiharmonic", "form": "absolute", "mean": 1.0, "cos": [0.1]}}
+    page = Explorer(Document(), base)
+    assert page.controls.family == "passive" and "activity.kind = 'multiharmonic'" in page.controls.note
+    assert page.view.peak_force == page.passive.peak_force

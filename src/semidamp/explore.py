@@ -58,6 +58,7 @@ class Controls:
     frequency_hz: float | None = None
     lag_cos: list[float] | None = None  # N m, orders 1..LAG_ORDERS, rotor cases only
     lag_sin: list[float] | None = None
+    note: str = ""  # why the page starts passive although the case has a schedule
 
 
 def controls_from_case(mapping: Mapping[str, Any], schedule: bool = False) -> Controls:
@@ -111,6 +112,10 @@ def _schedule_controls(controls: Controls, activity: Mapping[str, Any]) -> None:
     elif kind == "piecewise" and [float(a) for a in activity["azimuth_deg"]] == [float(a) for a in PIECEWISE_DEG]:
         controls.family = "piecewise"
         controls.points = [float(v) for v in activity["perturbation"][:-1]]
+    elif kind != "constant":
+        controls.note = (f"The case's valve schedule (activity.kind = '{kind}', as given) has no controls on this "
+                         "page (they are: Eq. 30 harmonic, normalized cos/sin of orders 1-6, piecewise at every "
+                         "45 deg); the page starts from the passive case.")
 
 
 def case_mapping(base: Mapping[str, Any], controls: Controls) -> dict:
@@ -421,6 +426,8 @@ class Explorer:
                          sizing_mode="stretch_width")
         # a fixed size: new numbers then redraw the table without laying out the whole page again
         self.numbers = Div(text="", name="numbers", width=340, height=230, css_classes=["sd-numbers"])
+        notice = Div(text=self.controls.note, visible=bool(self.controls.note), css_classes=["sd-notice"],
+                     styles={"color": "#555555"}, sizing_mode="stretch_width")
 
         # ranges set by the server with the data, in round steps: the browser then neither
         # re-ranges (and sends the ranges back) nor re-lays out the axes on every change
@@ -483,7 +490,7 @@ class Explorer:
                                     text_font_size="9pt"))
             views.append(hub)
         exports = row(export_case, export_png, export_svg)
-        left = column(Div(text="<h2>semidamp explore</h2>"), family, self.panels["harmonic"],
+        left = column(Div(text="<h2>semidamp explore</h2>"), notice, family, self.panels["harmonic"],
                       self.panels["multiharmonic"], self.panels["piecewise"], *common, *lag, reset, exports,
                       self.error, self.numbers, width=360)
         self.doc.add_root(row(left, column(*views, sizing_mode="stretch_width"), sizing_mode="stretch_width"))
@@ -629,7 +636,10 @@ def serve(case: str | None = None, port: int = 5006, open_browser: bool = True, 
             if not file.is_absolute():
                 base["excitation"]["file"] = str((Path(case).parent / file).resolve())
     base = load_case(base).mapping if not is_rotor(base) else _rotor_mapping(base)
-    evaluate(case_mapping(base, controls_from_case(base, schedule=True)))  # a bad case fails here, on the terminal
+    controls = controls_from_case(base, schedule=True)
+    evaluate(case_mapping(base, controls))  # a bad case fails here, on the terminal
+    if controls.note:
+        print(f"semidamp explore: {controls.note}", flush=True)
     application = Application(FunctionHandler(lambda doc: build_document(doc, base)))
     try:
         server = Server({"/": application}, port=port, address=address, num_procs=1,
