@@ -7,7 +7,6 @@ import os
 import sys
 import tempfile
 from collections.abc import Iterable, Mapping
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -195,27 +194,6 @@ class BatchSummary:
         return sum(a.nbytes for a in arrays)
 
 
-def _solve_one(item: CaseLike, solver: AbstractPeriodicSolver | None, summaries_only: bool):
-    """(result or summary, message, harmonic orders) of one case; the case is built here, in
-    the worker, and dropped afterwards when only summaries are kept."""
-    case = _as_case(item)
-    active = solver or case.solver
-    try:
-        solution = active.solve(case.model())
-    except ConvergenceError as exc:
-        if not summaries_only:
-            raise
-        return None, str(exc), case.harmonics
-    if summaries_only:
-        s = solution.summary(case.harmonics)
-        r = s.solver
-        # keep a compact row, not the Summary object: 10^5 of them must stay small
-        row = (np.array([s.peak_force, s.max_force, s.min_force, s.work_per_cycle, r.residual]),
-               s.harmonics.cos, s.harmonics.sin, r.converged, r.iterations, r.nfev)
-        return row, r.message, case.harmonics
-    return Result(case, solution), solution.report.message, case.harmonics
-
-
 def solve_many(
     cases: Iterable[CaseLike],
     solver: AbstractPeriodicSolver | None = None,
@@ -223,37 +201,52 @@ def solve_many(
     summaries_only: bool = False,
     progress: bool = False,
 ) -> list[Result] | BatchSummary:
-    """Solve many cases, on ``workers`` threads (default: every core).
+    """Solve many cases on ``workers`` cores (default: every core).
 
-    The compiled kernels release the GIL, so threads run them in parallel. Every case
-    is solved on its own from its own initial guess, so results never depend on the
-    order of the cases or on the number of workers. Cases given as mappings or paths are
-    built in the workers, one at a time. With ``summaries_only`` the result is a
-    :class:`BatchSummary` of arrays (a failed case is a row with ``converged`` false and its
+    Cases that differ only in numbers are solved in blocks of one compiled call each, in
+    parallel and without the GIL (:mod:`semidamp.solvers.batch`); each case from its own
+    initial guess, exactly as :func:`solve` would, so results never depend on the order of
+    the cases, their grouping or the number of workers. With ``summaries_only`` the result is
+    a :class:`BatchSummary` of arrays (a failed case is a row with ``converged`` false and its
     message, instead of an exception), about 200 bytes a case.
     """
     cases = list(cases)
     workers = os.cpu_count() or 1 if workers is None else int(workers)
     if workers < 1:
         raise InputError(f"workers = {workers} must be >= 1.")
-    bar = progress_bar(len(cases), progress)
+    from semidamp.solvers.batch import solve_batch
 
-    def run(case):
-        out = _solve_one(case, solver, summaries_only)
+    built = [_as_case(item) for item in cases]  # validated here, before any solve
+    outcomes: list = [None] * len(built)
+    bar = progress_bar(len(built), progress)
+
+    def done(index: int, solution) -> None:
+        case = built[index]
+        if isinstance(solution, ConvergenceError) and summaries_only:
+            outcomes[index] = (None, str(solution), case.harmonics)
+        elif isinstance(solution, Exception):
+            raise solution
+        elif summaries_only:
+            outcomes[index] = (_summary_row(solution, case.harmonics), solution.report.message, case.harmonics)
+        else:
+            outcomes[index] = Result(case, solution)
         bar.update(1)
-        return out
 
     try:
-        if workers == 1 or len(cases) < 2:
-            outcomes = [run(case) for case in cases]
-        else:
-            with ThreadPoolExecutor(max_workers=workers) as pool:
-                outcomes = list(pool.map(run, cases, chunksize=1))
+        solve_batch([case.model() for case in built], [solver or case.solver for case in built], workers, done)
     finally:
         bar.close()
     if not summaries_only:
-        return [result for result, _, _ in outcomes]
+        return outcomes
     return _batch(outcomes)
+
+
+def _summary_row(solution, harmonics: int) -> tuple:
+    """A compact row of a solution's summary, not the Summary object: 10^5 of them must stay small."""
+    s = solution.summary(harmonics)
+    r = s.solver
+    return (np.array([s.peak_force, s.max_force, s.min_force, s.work_per_cycle, r.residual]),
+            s.harmonics.cos, s.harmonics.sin, r.converged, r.iterations, r.nfev)
 
 
 def _batch(outcomes) -> BatchSummary:

@@ -24,24 +24,36 @@ class AutoSolver(AbstractPeriodicSolver):
 
     def _solve(self, model: AbstractModel, x0: np.ndarray | None = None) -> PeriodicSolution:
         from semidamp.models.packing import NotCompilable
-        from semidamp.solvers.compiled import CompiledShooting
-        from semidamp.solvers.integrator import STALLED
 
-        common = {"rtol": self.rtol, "tolerance": self.tolerance, "raise_on_failure": False,
-                  "max_iterations": self.max_iterations, "max_events": self.max_events}
         try:
             model.compiled()
         except NotCompilable:
-            return Shooting(integrator=self.integrator, **common)._solve(model, x0)
+            return Shooting(integrator=self.integrator, rtol=self.rtol, tolerance=self.tolerance,
+                            raise_on_failure=False, max_iterations=self.max_iterations,
+                            max_events=self.max_events)._solve(model, x0)
+        return self.after_compiled(model, self.compiled_solver()._solve(model, x0), x0)
+
+    def compiled_solver(self):
+        """The :class:`~semidamp.solvers.compiled.CompiledShooting` this solver runs first."""
+        from semidamp.solvers.compiled import CompiledShooting
+
         integrator = self.integrator if self.integrator in ("DOP853", "Radau") else "auto"
-        common["orders"] = self.orders
-        solution = CompiledShooting(integrator=integrator, **common)._solve(model, x0)
+        return CompiledShooting(rtol=self.rtol, tolerance=self.tolerance, raise_on_failure=False,
+                                max_iterations=self.max_iterations, max_events=self.max_events, orders=self.orders,
+                                integrator=integrator)
+
+    def after_compiled(self, model: AbstractModel, solution: PeriodicSolution, x0: np.ndarray | None = None
+                       ) -> PeriodicSolution:
+        """The compiled path's first solution, or a second one where Newton stalled."""
+        from semidamp.solvers.integrator import STALLED
+
         if solution.outcome.status == STALLED and self.rtol > self.tolerance / 10:
             # Newton reached the integrator's noise above the tolerance (many events amplify
             # it): once more with a tolerance-limited rtol, and the report says so
-            retry = dict(common, rtol=max(self.tolerance / 10, 1e-13))
-            again = CompiledShooting(integrator=integrator, **retry)._solve(model, x0)
-            note = (f" (integrated at rtol {retry['rtol']:.0e}: at solver.rtol = {self.rtol:.0e} the residual "
+            first = self.compiled_solver()
+            retry = replace(first, rtol=max(self.tolerance / 10, 1e-13))
+            again = retry._solve(model, x0)
+            note = (f" (integrated at rtol {retry.rtol:.0e}: at solver.rtol = {self.rtol:.0e} the residual "
                     "stalled at the integrator's noise)")
             again.report = replace(again.report, message=again.report.message + note)
             return again

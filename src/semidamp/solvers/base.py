@@ -129,7 +129,14 @@ class AbstractPeriodicSolver(ABC):
             if x0.shape != (model.n_states,):
                 raise InputError(f"x0 must have {model.n_states} values ({', '.join(model.state_names)}), "
                                  f"got shape {x0.shape}.")
-        solution = self._solve(model, x0)
+        return self.finish(model, self._solve(model, x0), x0)
+
+    def finish(self, model: AbstractModel, solution: PeriodicSolution, x0: np.ndarray | None = None
+               ) -> PeriodicSolution:
+        """What :meth:`solve` does after the first solve: solve again on a rescaled model where
+        the pressure scale was far off, check the solution, raise unless asked not to. A batch
+        of first solves (:mod:`semidamp.solvers.batch`) ends here too, so its results are the
+        ones of :meth:`solve`."""
         for _ in range(3):
             rescaled = model.rescaled(solution, RESCALE_FACTOR) if solution.report.converged and hasattr(
                 model, "rescaled") else None

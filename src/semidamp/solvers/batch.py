@@ -1,0 +1,174 @@
+"""Many periodic solutions in one compiled call.
+
+Models whose compiled forms share a structure (the same kernels, state, mode, signal and
+switch layout: cases that differ only in numbers) are stacked into arrays, one row a model,
+and solved by :func:`semidamp.solvers.periodic.solve_batch`: one compiled loop over the rows,
+in parallel on every core, without the GIL. Each row is :func:`~semidamp.solvers.periodic.solve_one`
+on exactly the numbers :meth:`CompiledShooting.run <semidamp.solvers.compiled.CompiledShooting.run>`
+would pass for that model, so its outcome is the per-case outcome bit for bit; what a solve does
+afterwards (AutoSolver's retry of a stalled Newton, the rescaled second solve, the checks) runs
+per model as :meth:`~semidamp.solvers.base.AbstractPeriodicSolver.finish`. Results are therefore
+independent of the batch's order, its grouping and the number of threads.
+
+While the compiled loop runs on one block of rows, the next block is packed in Python, so the
+packing (a model's compiled form, about 0.2 ms) overlaps the integration.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numba as nb
+import numpy as np
+
+from semidamp.models.packing import NotCompilable
+from semidamp.solvers import periodic as pr
+from semidamp.solvers.compiled import CompiledOutcome, CompiledShooting, CompiledSolution, quadrature_size, settings
+
+#: Rows packed and solved together: large enough that the compiled loop keeps every core busy,
+#: small enough that packing the next block overlaps it.
+BLOCK = 256
+
+#: Rows a thread takes at a time inside the compiled loop.
+CHUNK = 4
+
+
+def first_solver(solver) -> CompiledShooting | None:
+    """The compiled solver a periodic solver runs first, or None when it has none."""
+    from semidamp.solvers.auto import AutoSolver
+
+    if isinstance(solver, CompiledShooting):
+        return solver
+    if isinstance(solver, AutoSolver):
+        return solver.compiled_solver()
+    return None
+
+
+def _structure(system, compiled: CompiledShooting) -> tuple:
+    """What rows of one batch must share."""
+    return (id(system.kernels), compiled, compiled.stiff(system), system.n_states, system.params.size,
+            len(system.initial_mode), tuple(system.switch_kinds), tuple(system.harmonic_signals),
+            tuple(system.integral_signals), tuple(system.extreme_signals), len(system.signal_scale),
+            len(system.switch_scale), len(system.invariant_scale), bool(system.has_jacobian),
+            int(system.run_in_switch))
+
+
+@dataclass
+class _Block:
+    compiled: CompiledShooting
+    rows: list = field(default_factory=list)  # (index, model, system)
+
+
+def _run_block(block: _Block, threads: int) -> list[CompiledOutcome]:
+    """Solve one block's rows in one compiled call; their outcomes in row order."""
+    compiled = block.compiled
+    first = block.rows[0][2]
+    n, rows = first.n_states, len(block.rows)
+    pi, pf, harm, integ, ext = settings(compiled, first, compiled.orders)
+    kinks = [np.asarray(system.stops, float) for _, _, system in block.rows]
+    width = max(1, max(k.size for k in kinks))
+    P = np.stack([system.params for _, _, system in block.rows]).astype(float)
+    X0 = np.stack([np.asarray(system.initial_state, float) for _, _, system in block.rows])
+    MODE0 = np.stack([np.asarray(system.initial_mode, np.int64) for _, _, system in block.rows])
+    KINKS = np.zeros((rows, width))
+    n_kinks = np.zeros(rows, dtype=np.int64)
+    for r, k in enumerate(kinks):
+        KINKS[r, : k.size] = k
+        n_kinks[r] = k.size
+    XSCALE = np.stack([np.asarray(system.state_scale, float) for _, _, system in block.rows])
+    SIG = np.stack([np.asarray(system.signal_scale, float) for _, _, system in block.rows])
+    SW = np.stack([np.asarray(system.switch_scale, float) for _, _, system in block.rows])
+    INV = np.zeros((rows, len(first.invariant_scale)))
+    for r, (_, _, system) in enumerate(block.rows):
+        INV[r] = np.asarray(system.invariant_scale, float)
+    X_OUT = np.zeros((rows, n))
+    MODE_OUT = np.zeros_like(MODE0)
+    MONODROMY = np.zeros((rows, n, n))
+    QUAD = np.zeros((rows, max(quadrature_size(first, compiled.orders), 1)))
+    EXTREMES = np.zeros((rows, len(first.extreme_signals), 4))
+    OUT = np.zeros((rows, pr.N_OUT))
+    COUNTERS = np.zeros((rows, 4), dtype=np.int64)
+    previous = nb.get_num_threads()
+    nb.set_num_threads(max(1, min(threads, nb.config.NUMBA_NUM_THREADS)))
+    try:
+        pr.solve_batch(first.kernels, np.ascontiguousarray(P), X0, MODE0, KINKS, n_kinks, pi, pf, XSCALE, harm,
+                       integ, ext, SIG, np.array(first.switch_kinds, dtype=np.int64), SW, INV, X_OUT, MODE_OUT,
+                       MONODROMY, QUAD, EXTREMES, OUT, COUNTERS, CHUNK, stiff=compiled.stiff(first))
+    finally:
+        nb.set_num_threads(previous)
+    return [CompiledOutcome(X_OUT[r].copy(), MODE_OUT[r].copy(), MONODROMY[r].copy(), QUAD[r].copy(),
+                            EXTREMES[r].copy(), OUT[r].copy(), COUNTERS[r].copy()) for r in range(rows)]
+
+
+def solve_batch(models: Sequence, solvers: Sequence, threads: int,
+                done: Callable[[int, object], None]) -> None:
+    """Solve ``models[i]`` as ``solvers[i].solve(models[i])`` would, the compiled part of all of
+    them in blocks of one compiled call each; ``done(i, solution_or_exception)`` receives each
+    result (a ConvergenceError or InputError as the exception :meth:`solve` would raise).
+    A model without a compiled form, or a solver without a compiled path, is solved on its own."""
+    pending: dict[tuple, _Block] = {}
+    running: list = []  # the block in the compiled loop now: (thread, block, result)
+
+    def finish(block: _Block, outcomes: list[CompiledOutcome]) -> None:
+        for (index, model, system), outcome in zip(block.rows, outcomes, strict=True):
+            solver = solvers[index]
+            try:
+                solution = CompiledSolution(model, block.compiled.report(outcome, model), system, outcome,
+                                            block.compiled)
+                if solver is not block.compiled:  # an AutoSolver: its retry where Newton stalled
+                    solution = solver.after_compiled(model, solution)
+                solution = solver.finish(model, solution)
+            except Exception as exc:  # noqa: BLE001 - handed to the caller as solve() would raise it
+                solution = exc
+            done(index, solution)
+
+    def collect() -> tuple[_Block, list[CompiledOutcome]] | None:
+        if not running:
+            return None
+        thread, block, result = running.pop()
+        thread.join()
+        if "error" in result:
+            raise result["error"]
+        return block, result["outcomes"]
+
+    def launch(block: _Block | None) -> None:
+        """Start ``block`` in the compiled loop, then finish the one before it meanwhile."""
+        previous = collect()
+        if block is not None:
+            result: dict = {}
+
+            def run() -> None:
+                try:
+                    result["outcomes"] = _run_block(block, threads)
+                except BaseException as exc:  # noqa: BLE001 - re-raised in the caller's thread
+                    result["error"] = exc
+
+            thread = threading.Thread(target=run, daemon=True)
+            thread.start()
+            running.append((thread, block, result))
+        if previous is not None:
+            finish(*previous)
+
+    for index, (model, solver) in enumerate(zip(models, solvers, strict=True)):
+        compiled = first_solver(solver)
+        try:
+            system = model.compiled() if compiled is not None and model.n_states > 0 else None
+        except NotCompilable:
+            system = None
+        if system is None:
+            try:
+                solution = solver.solve(model)
+            except Exception as exc:  # noqa: BLE001 - as solve() would raise it
+                solution = exc
+            done(index, solution)
+            continue
+        key = _structure(system, compiled)
+        block = pending.setdefault(key, _Block(compiled))
+        block.rows.append((index, model, system))
+        if len(block.rows) >= BLOCK:
+            launch(pending.pop(key))
+    for block in list(pending.values()):
+        launch(block)
+    launch(None)
