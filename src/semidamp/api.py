@@ -216,24 +216,31 @@ def solve_many(
         raise InputError(f"workers = {workers} must be >= 1.")
     from semidamp.solvers.batch import solve_batch
 
-    built = [_as_case(item) for item in cases]  # validated here, before any solve
-    outcomes: list = [None] * len(built)
-    bar = progress_bar(len(built), progress)
+    outcomes: list = [None] * len(cases)
+    harmonics: list[int] = []  # kept instead of the cases: 10^5 cases would not fit in memory
+    bar = progress_bar(len(cases), progress)
+
+    def items():
+        for item in cases:  # built as the batch goes: a bad case raises here, before it is solved
+            case = _as_case(item)
+            harmonics.append(case.harmonics)
+            if not summaries_only:
+                outcomes[len(harmonics) - 1] = case
+            yield case.model(), solver or case.solver
 
     def done(index: int, solution) -> None:
-        case = built[index]
         if isinstance(solution, ConvergenceError) and summaries_only:
-            outcomes[index] = (None, str(solution), case.harmonics)
+            outcomes[index] = (None, str(solution), harmonics[index])
         elif isinstance(solution, Exception):
             raise solution
         elif summaries_only:
-            outcomes[index] = (_summary_row(solution, case.harmonics), solution.report.message, case.harmonics)
+            outcomes[index] = (_summary_row(solution, harmonics[index]), solution.report.message, harmonics[index])
         else:
-            outcomes[index] = Result(case, solution)
+            outcomes[index] = Result(outcomes[index], solution)
         bar.update(1)
 
     try:
-        solve_batch([case.model() for case in built], [solver or case.solver for case in built], workers, done)
+        solve_batch(items(), workers, done)
     finally:
         bar.close()
     if not summaries_only:

@@ -17,7 +17,7 @@ packing (a model's compiled form, about 0.2 ms) overlaps the integration.
 from __future__ import annotations
 
 import threading
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 
 import numba as nb
@@ -33,6 +33,11 @@ BLOCK = 256
 
 #: Rows a thread takes at a time inside the compiled loop.
 CHUNK = 4
+
+#: One compiled batch at a time in a process: it takes every core itself, and Numba's default
+#: threading layer must not be entered from two threads at once (a sweep's Dask tasks, or
+#: solve_many called from several threads).
+_LOOP_LOCK = threading.Lock()
 
 
 def first_solver(solver) -> CompiledShooting | None:
@@ -58,7 +63,7 @@ def _structure(system, compiled: CompiledShooting) -> tuple:
 @dataclass
 class _Block:
     compiled: CompiledShooting
-    rows: list = field(default_factory=list)  # (index, model, system)
+    rows: list = field(default_factory=list)  # (index, model, system, solver)
 
 
 def _run_block(block: _Block, threads: int) -> list[CompiledOutcome]:
@@ -67,21 +72,21 @@ def _run_block(block: _Block, threads: int) -> list[CompiledOutcome]:
     first = block.rows[0][2]
     n, rows = first.n_states, len(block.rows)
     pi, pf, harm, integ, ext = settings(compiled, first, compiled.orders)
-    kinks = [np.asarray(system.stops, float) for _, _, system in block.rows]
+    kinks = [np.asarray(system.stops, float) for _, _, system, _ in block.rows]
     width = max(1, max(k.size for k in kinks))
-    P = np.stack([system.params for _, _, system in block.rows]).astype(float)
-    X0 = np.stack([np.asarray(system.initial_state, float) for _, _, system in block.rows])
-    MODE0 = np.stack([np.asarray(system.initial_mode, np.int64) for _, _, system in block.rows])
+    P = np.stack([system.params for _, _, system, _ in block.rows]).astype(float)
+    X0 = np.stack([np.asarray(system.initial_state, float) for _, _, system, _ in block.rows])
+    MODE0 = np.stack([np.asarray(system.initial_mode, np.int64) for _, _, system, _ in block.rows])
     KINKS = np.zeros((rows, width))
     n_kinks = np.zeros(rows, dtype=np.int64)
     for r, k in enumerate(kinks):
         KINKS[r, : k.size] = k
         n_kinks[r] = k.size
-    XSCALE = np.stack([np.asarray(system.state_scale, float) for _, _, system in block.rows])
-    SIG = np.stack([np.asarray(system.signal_scale, float) for _, _, system in block.rows])
-    SW = np.stack([np.asarray(system.switch_scale, float) for _, _, system in block.rows])
+    XSCALE = np.stack([np.asarray(system.state_scale, float) for _, _, system, _ in block.rows])
+    SIG = np.stack([np.asarray(system.signal_scale, float) for _, _, system, _ in block.rows])
+    SW = np.stack([np.asarray(system.switch_scale, float) for _, _, system, _ in block.rows])
     INV = np.zeros((rows, len(first.invariant_scale)))
-    for r, (_, _, system) in enumerate(block.rows):
+    for r, (_, _, system, _) in enumerate(block.rows):
         INV[r] = np.asarray(system.invariant_scale, float)
     X_OUT = np.zeros((rows, n))
     MODE_OUT = np.zeros_like(MODE0)
@@ -90,30 +95,31 @@ def _run_block(block: _Block, threads: int) -> list[CompiledOutcome]:
     EXTREMES = np.zeros((rows, len(first.extreme_signals), 4))
     OUT = np.zeros((rows, pr.N_OUT))
     COUNTERS = np.zeros((rows, 4), dtype=np.int64)
-    previous = nb.get_num_threads()
-    nb.set_num_threads(max(1, min(threads, nb.config.NUMBA_NUM_THREADS)))
-    try:
-        pr.solve_batch(first.kernels, np.ascontiguousarray(P), X0, MODE0, KINKS, n_kinks, pi, pf, XSCALE, harm,
-                       integ, ext, SIG, np.array(first.switch_kinds, dtype=np.int64), SW, INV, X_OUT, MODE_OUT,
-                       MONODROMY, QUAD, EXTREMES, OUT, COUNTERS, CHUNK, stiff=compiled.stiff(first))
-    finally:
-        nb.set_num_threads(previous)
+    with _LOOP_LOCK:
+        previous = nb.get_num_threads()
+        nb.set_num_threads(max(1, min(threads, nb.config.NUMBA_NUM_THREADS)))
+        try:
+            pr.solve_batch(first.kernels, np.ascontiguousarray(P), X0, MODE0, KINKS, n_kinks, pi, pf, XSCALE, harm,
+                           integ, ext, SIG, np.array(first.switch_kinds, dtype=np.int64), SW, INV, X_OUT,
+                           MODE_OUT, MONODROMY, QUAD, EXTREMES, OUT, COUNTERS, CHUNK, stiff=compiled.stiff(first))
+        finally:
+            nb.set_num_threads(previous)
     return [CompiledOutcome(X_OUT[r].copy(), MODE_OUT[r].copy(), MONODROMY[r].copy(), QUAD[r].copy(),
                             EXTREMES[r].copy(), OUT[r].copy(), COUNTERS[r].copy()) for r in range(rows)]
 
 
-def solve_batch(models: Sequence, solvers: Sequence, threads: int,
-                done: Callable[[int, object], None]) -> None:
-    """Solve ``models[i]`` as ``solvers[i].solve(models[i])`` would, the compiled part of all of
-    them in blocks of one compiled call each; ``done(i, solution_or_exception)`` receives each
-    result (a ConvergenceError or InputError as the exception :meth:`solve` would raise).
-    A model without a compiled form, or a solver without a compiled path, is solved on its own."""
+def solve_batch(items: Iterable[tuple], threads: int, done: Callable[[int, object], None]) -> None:
+    """Solve the i-th ``(model, solver)`` of ``items`` as ``solver.solve(model)`` would, the
+    compiled part of all of them in blocks of one compiled call each; ``done(i, result)``
+    receives each solution, or the ConvergenceError or InputError that :meth:`solve` would
+    raise. ``items`` is consumed as it goes (a generator keeps 10^5 cases out of memory: only
+    about two blocks are alive at once). A model without a compiled form, or a solver without a
+    compiled path, is solved on its own."""
     pending: dict[tuple, _Block] = {}
     running: list = []  # the block in the compiled loop now: (thread, block, result)
 
     def finish(block: _Block, outcomes: list[CompiledOutcome]) -> None:
-        for (index, model, system), outcome in zip(block.rows, outcomes, strict=True):
-            solver = solvers[index]
+        for (index, model, system, solver), outcome in zip(block.rows, outcomes, strict=True):
             try:
                 solution = CompiledSolution(model, block.compiled.report(outcome, model), system, outcome,
                                             block.compiled)
@@ -151,7 +157,7 @@ def solve_batch(models: Sequence, solvers: Sequence, threads: int,
         if previous is not None:
             finish(*previous)
 
-    for index, (model, solver) in enumerate(zip(models, solvers, strict=True)):
+    for index, (model, solver) in enumerate(items):
         compiled = first_solver(solver)
         try:
             system = model.compiled() if compiled is not None and model.n_states > 0 else None
@@ -166,7 +172,7 @@ def solve_batch(models: Sequence, solvers: Sequence, threads: int,
             continue
         key = _structure(system, compiled)
         block = pending.setdefault(key, _Block(compiled))
-        block.rows.append((index, model, system))
+        block.rows.append((index, model, system, solver))
         if len(block.rows) >= BLOCK:
             launch(pending.pop(key))
     for block in list(pending.values()):

@@ -14,7 +14,7 @@ import hashlib
 import json
 import math
 import os
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -127,26 +127,65 @@ def load_study(source: str | Path | Mapping[str, Any]) -> Study:
 
 
 # ----------------------------------------------------------------------------- computing
-def _solve_point(study: Study, index: int, orders: int, solver) -> tuple[np.ndarray, np.ndarray, np.ndarray, str]:
-    """(scalars, cos, sin, message) of one point; a failure gives NaNs and its reason."""
+def _failed(orders: int, exc: Exception) -> tuple[np.ndarray, np.ndarray, np.ndarray, str]:
     nan = np.full(orders + 1, np.nan)
-    try:
-        case = load_case(study.mapping(index))
-        solution = (solver or case.solver).solve(case.model())
+    return np.full(len(SCALARS) + 3, np.nan), nan, nan.copy(), f"failed: {exc}"
+
+
+def _solve_points(study: Study, indices: Sequence[int], orders: int, solver, workers: int | None = None,
+                  on_row=None) -> list:
+    """(scalars, cos, sin, message) of each point; a failure gives NaNs and its reason. The
+    points' cases are solved as one batch (:mod:`semidamp.solvers.batch`): in blocks of one
+    compiled call, as each would be solved on its own, built as the batch goes. ``on_row(k,
+    row)`` is told of each row as it is ready."""
+    from semidamp.solvers.batch import solve_batch
+
+    rows: list = [None] * len(indices)
+    where: list[int] = []  # the batch's item j is point k = where[j]
+
+    def ready(k: int, row) -> None:
+        rows[k] = row
+        if on_row is not None:
+            on_row(k, row)
+
+    def items():
+        for k, index in enumerate(indices):
+            try:
+                case = load_case(study.mapping(index))
+            except InputError as exc:
+                ready(k, _failed(orders, exc))
+                continue
+            where.append(k)
+            yield case.model(), solver or case.solver
+
+    def done(j: int, solution) -> None:
+        if isinstance(solution, InputError | ConvergenceError):
+            ready(where[j], _failed(orders, solution))
+            return
+        if isinstance(solution, Exception):
+            raise solution
         s = solution.summary(orders)
-    except (InputError, ConvergenceError) as exc:
-        return np.full(len(SCALARS) + 3, np.nan), nan, nan.copy(), f"failed: {exc}"
-    r = s.solver
-    scalars = [s.peak_force, s.max_force, s.min_force, s.work_per_cycle, r.residual, r.iterations, r.nfev, 1.0]
-    return np.array(scalars, dtype=float), s.harmonics.cos, s.harmonics.sin, "ok"
+        r = s.solver
+        scalars = [s.peak_force, s.max_force, s.min_force, s.work_per_cycle, r.residual, r.iterations, r.nfev, 1.0]
+        ready(where[j], (np.array(scalars, dtype=float), s.harmonics.cos, s.harmonics.sin, "ok"))
+
+    solve_batch(items(), workers or os.cpu_count() or 1, done)
+    return rows
 
 
-def compute_chunk(study: Study, number: int, orders: int, solver=None) -> dict[str, np.ndarray]:
-    """The points of chunk ``number`` (a fixed index range): a pure function, run anywhere."""
-    indices = range(number * study.chunk, min((number + 1) * study.chunk, study.size))
-    rows = [_solve_point(study, i, orders, solver) for i in indices]
+def _arrays(rows: list) -> dict[str, np.ndarray]:
     return {"scalars": np.array([r[0] for r in rows]), "cos": np.array([r[1] for r in rows]),
             "sin": np.array([r[2] for r in rows]), "message": np.array([r[3] for r in rows])}
+
+
+def _indices(study: Study, number: int) -> range:
+    return range(number * study.chunk, min((number + 1) * study.chunk, study.size))
+
+
+def compute_chunk(study: Study, number: int, orders: int, solver=None, workers: int = 1) -> dict[str, np.ndarray]:
+    """The points of chunk ``number`` (a fixed index range): a pure function, run anywhere. An
+    executor's task uses one core (``workers``): the executor runs its tasks side by side."""
+    return _arrays(_solve_points(study, _indices(study, number), orders, solver, workers))
 
 
 def _run_chunks(study: Study, todo: list[int], orders: int, solver, workers, executor):
@@ -161,10 +200,40 @@ def _run_chunks(study: Study, todo: list[int], orders: int, solver, workers, exe
     if executor is not None:
         yield from zip(todo, executor.map(lambda n: compute_chunk(study, n, orders, solver), todo), strict=True)
         return
-    from concurrent.futures import ThreadPoolExecutor
+    yield from _run_local(study, todo, orders, solver, workers)
 
-    with ThreadPoolExecutor(max_workers=workers or os.cpu_count() or 1) as pool:
-        yield from zip(todo, pool.map(lambda n: compute_chunk(study, n, orders, solver), todo), strict=True)
+
+def _run_local(study: Study, todo: list[int], orders: int, solver, workers):
+    """Every point of the chunks ``todo`` as one batch on this machine's cores, each chunk
+    yielded (and so checkpointed) as soon as its last point is done."""
+    import queue
+    import threading
+
+    points = [(n, i) for n in todo for i in _indices(study, n)]
+    remaining = {n: len(_indices(study, n)) for n in todo}
+    rows_of = {n: [None] * len(_indices(study, n)) for n in todo}
+    finished: queue.Queue = queue.Queue()
+
+    def on_row(k: int, row) -> None:
+        number, index = points[k]
+        rows_of[number][index - number * study.chunk] = row
+        remaining[number] -= 1
+        if remaining[number] == 0:
+            finished.put((number, _arrays(rows_of.pop(number))))
+
+    def produce() -> None:
+        try:
+            _solve_points(study, [i for _, i in points], orders, solver, workers, on_row)
+        except BaseException as exc:  # noqa: BLE001 - raised again in the consumer
+            finished.put(exc)
+            return
+        finished.put(None)
+
+    threading.Thread(target=produce, daemon=True).start()
+    while (item := finished.get()) is not None:
+        if isinstance(item, BaseException):
+            raise item
+        yield item
 
 
 def _chunk_file(parts: Path, number: int) -> Path:
