@@ -79,8 +79,7 @@ def controls_from_case(mapping: Mapping[str, Any], schedule: bool = False) -> Co
         controls.opening_mm = 1e3 * value("valve", "opening")
     if value("damper", "model") == "two-chamber":
         controls.air_percent = 100.0 * value("fluid", "air_fraction")
-    rotor = any(t == "rotor" or t.startswith("rotor.") for t in spec)
-    if rotor:
+    if is_rotor(spec):
         lag = spec.get("rotor.lag_moment")
         if lag is None:
             from semidamp.models.rotor import DEFAULT_LAG_MOMENT
@@ -635,7 +634,9 @@ def serve(case: str | None = None, port: int = 5006, open_browser: bool = True, 
             file = Path(base["excitation"]["file"])
             if not file.is_absolute():
                 base["excitation"]["file"] = str((Path(case).parent / file).resolve())
-    base = load_case(base).mapping if not is_rotor(base) else _rotor_mapping(base)
+    checked = load_case(copy.deepcopy(base)).mapping  # a bad case file fails here, on the terminal
+    if not is_rotor(base):  # a rotor case keeps its sub-tables nested, as its file has them
+        base = checked
     controls = controls_from_case(base, schedule=True)
     evaluate(case_mapping(base, controls))  # a bad case fails here, on the terminal
     if controls.note:
@@ -663,8 +664,3 @@ def serve(case: str | None = None, port: int = 5006, open_browser: bool = True, 
     finally:
         server.stop()
 
-
-def _rotor_mapping(base: Mapping[str, Any]) -> dict:
-    """A rotor case's validated mapping with its sub-tables kept nested as the case file has them."""
-    load_case(copy.deepcopy(dict(base)))
-    return copy.deepcopy(dict(base))
