@@ -36,3 +36,17 @@ def paper_results():
                 for method in ("shooting", "marching")
             }
     return out
+
+
+def assert_fused_kernel_matches(kernels, system, psi, x, mode):
+    """A model's rhs_signals gives exactly its rhs in out[:n] and its signals in out[n:]."""
+    import math
+
+    n, n_sig = system.n_states, len(system.signal_names)
+    c, s = math.cos(psi), math.sin(psi)
+    f, sig, both = np.zeros(n), np.zeros(n_sig), np.full(n + n_sig, np.nan)
+    kernels.rhs(psi, c, s, x, mode, system.params, f)
+    kernels.signals(psi, c, s, x, mode, system.params, sig)
+    kernels.rhs_signals(psi, c, s, x, mode, system.params, both)
+    np.testing.assert_array_equal(both[:n], f)
+    np.testing.assert_array_equal(both[n:], sig)

@@ -10,6 +10,8 @@ import semidamp as sd
 from semidamp.models import components as cp
 from semidamp.models import damper_kernel as dk
 
+from ..conftest import assert_fused_kernel_matches
+
 T1 = {"kind": "piecewise", "azimuth_deg": [0, 45, 75, 105, 135, 360], "perturbation": [0, 0, -0.75, -0.75, 0, 0]}
 TWO = {"model": "two-chamber", "charge_pressure": 3e6}
 POPPETS = {"model": "dynamic", "max_area": 3e-5, "crack_pressure": 2.0e6, "full_open_pressure": 3.6e6, "mass": 0.004,
@@ -108,3 +110,28 @@ def test_the_modulus_slope_is_the_derivative_of_the_modulus(alpha, n):
         h = 1e-5 * pressure
         numeric = (modulus(pressure + h, alpha, n) - modulus(pressure - h, alpha, n)) / (2 * h)
         assert slope(pressure, alpha, n) == pytest.approx(numeric, rel=1e-6, abs=1e-9)
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_the_fused_kernel_is_the_rhs_and_the_signals(name):
+    """rhs_signals shares one operating point: it must give exactly what the two kernels do."""
+    system, points = states_on_the_orbit(CASES[name])
+    for psi, x, mode in points + [(1.0, np.zeros(system.n_states) + system.state_scale, points[0][2])]:
+        assert_fused_kernel_matches(dk, system, psi, x, mode)
+
+
+@pytest.mark.parametrize("name", ["single-state", "two chambers, air, poppets, actuator"])
+def test_a_solve_without_the_fused_kernel_gives_the_same_orbit(name):
+    """The integrator calls rhs and signals when a model has no rhs_signals: same numbers."""
+    import dataclasses
+
+    from semidamp.solvers.compiled import CompiledShooting
+
+    system = sd.load_case(CASES[name]).model().compiled()
+    plain = dataclasses.replace(system, kernels=dataclasses.replace(system.kernels, rhs_signals=None))
+    solver = CompiledShooting(rtol=1e-6, tolerance=1e-6)
+    fused, separate = solver.run(system), solver.run(plain)
+    np.testing.assert_array_equal(fused.quad, separate.quad)
+    np.testing.assert_array_equal(fused.periodic_state, separate.periodic_state)
+    np.testing.assert_array_equal(fused.extremes, separate.extremes)
+    assert fused.nfev == separate.nfev

@@ -10,6 +10,8 @@ import semidamp as sd
 from semidamp.analysis import Harmonics
 from semidamp.models.rotor import hub_forces, hub_forces_of_blades, lag_mode, times_cos_sin
 
+from ..conftest import assert_fused_kernel_matches
+
 OMEGA = 2 * np.pi * 3.0
 AREA = 0.0035
 ARM = 0.25
@@ -268,3 +270,15 @@ def test_the_quadratic_damper_tends_to_its_incompressible_limit_on_the_blade():
                                  "solver": {"rtol": 1e-10, "tolerance": 1e-10}})
     assert stiff_fluid.damper.peak_force == pytest.approx(memoryless.damper.peak_force, rel=2e-3)
     assert stiff_fluid.lag_mode.damping_ratio == pytest.approx(memoryless.lag_mode.damping_ratio, rel=2e-2)
+
+
+@pytest.mark.parametrize("extra", [{}, {"damper": {"model": "two-chamber"}, "fluid": {"air_fraction": 0.002},
+                                        "rotor": {"flap": {"mean": 0.05, "cos": [0.02]}}}])
+def test_the_rotor_s_fused_kernel_is_its_rhs_and_signals(extra):
+    from semidamp.models import rotor_kernel as rk
+
+    system = sd.load_case({"rotor": {}} | extra).model().compiled()
+    rng = np.random.default_rng(3)
+    for psi in np.linspace(0.1, 6.2, 9):
+        x = np.asarray(system.initial_state) + 0.3 * system.state_scale * rng.standard_normal(system.n_states)
+        assert_fused_kernel_matches(rk, system, float(psi), x, np.asarray(system.initial_mode).copy())

@@ -189,25 +189,36 @@ def _poppet_rhs(dp, x, mode, p, f):
 
 
 @nb.njit(**INNER)
+def operating_point(psi, c, s, x, p):
+    """What the derivatives and the signals share at one point: (command, opening the
+    valve sees, dp, flows of the network without a dynamic relief, of its static relief,
+    of the leakage, of the poppets)."""
+    command, actual = opening(psi, c, s, x, p)
+    scale = p[int(p[H_OFF_ACT]) + 1] * actual  # the active parameter over its own reference
+    dp = x[0] - x[1] if int(p[H_MODEL]) == TWO_CHAMBER else x[0]
+    q_main, q_static, q_leak, q_pop, _ = flows(dp, scale, x, p)
+    return command, actual, dp, q_main, q_static, q_leak, q_pop
+
+
+@nb.njit(**INNER)
 def core_rhs(psi, c, s, x, mode, p, y, rate, f):
     """dx/dpsi of the damper's states for the piston motion y (m), dy/dpsi (m/rad)."""
+    command, _, dp, q_main, q_static, q_leak, q_pop = operating_point(psi, c, s, x, p)
+    derivatives(psi, c, s, x, mode, p, y, rate, command, dp, q_main + q_static + q_leak + q_pop, f)
+
+
+@nb.njit(**INNER)
+def derivatives(psi, c, s, x, mode, p, y, rate, command, dp, q_total, f):
+    """dx/dpsi from the operating point (:func:`operating_point`)."""
     area = p[H_AREA]
     v1 = p[H_V01] - area * y
     v2 = p[H_V02] + area * y
-    command, actual = opening(psi, c, s, x, p)
-    scale = p[int(p[H_OFF_ACT]) + 1] * actual  # the active parameter over its own reference
     inv_omega = p[H_INV_OMEGA]
     if int(p[H_MODEL]) == SINGLE_STATE:
-        dp = x[0]
-        q_main, q_static, q_leak, q_pop, _ = flows(dp, scale, x, p)
-        q_total = q_main + q_static + q_leak + q_pop
         capacity = (v1 + v2) / (v1 * v2) / p[H_BETA]  # B0 (1/V1 + 1/V2), Eq. 16
         f[0] = capacity * (area * rate - q_total * inv_omega)
     else:
         p1, p2 = x[0], x[1]
-        dp = p1 - p2
-        q_main, q_static, q_leak, q_pop, _ = flows(dp, scale, x, p)
-        q_total = q_main + q_static + q_leak + q_pop
         e_l, alpha, n, p_atm = p[H_EL], p[H_ALPHA], p[H_N], p[H_PATM]
         va = cp.specific_volume(p1, e_l, alpha, n, p_atm)
         vb = cp.specific_volume(p2, e_l, alpha, n, p_atm)
@@ -369,22 +380,23 @@ def core_jacobian(psi, c, s, x, mode, p, y, rate, J):
 @nb.njit(**INNER)
 def core_signals(psi, c, s, x, mode, p, y, rate, out):
     """The named signals (SIGNAL_NAMES) for the piston motion y, dy/dpsi."""
+    command, actual, dp, q_main, q_static, q_leak, q_pop = operating_point(psi, c, s, x, p)
+    signal_values(x, mode, p, y, rate, command, actual, dp, q_main, q_static, q_leak, q_pop, out)
+
+
+@nb.njit(**INNER)
+def signal_values(x, mode, p, y, rate, command, actual, dp, q_main, q_static, q_leak, q_pop, out):
+    """The signals from the operating point (:func:`operating_point`)."""
     area = p[H_AREA]
     omega = p[H_OMEGA]
     inv_omega = p[H_INV_OMEGA]
     v1 = p[H_V01] - area * y
     v2 = p[H_V02] + area * y
-    command, actual = opening(psi, c, s, x, p)
-    o_act = int(p[H_OFF_ACT])
-    scale = p[o_act + 1] * actual
     two = int(p[H_MODEL]) == TWO_CHAMBER
     if two:
         p1, p2 = x[0], x[1]
-        dp = p1 - p2
     else:
-        dp = x[0]
         p1, p2 = math.nan, math.nan
-    q_main, q_static, q_leak, q_pop, _ = flows(dp, scale, x, p)
     q_relief = q_static + q_pop
     q_total = q_main + q_relief + q_leak
     velocity = rate * omega
@@ -623,6 +635,17 @@ def jacobian(psi, c, s, x, mode, p, J):
 def signals(psi, c, s, x, mode, p, out):
     y, rate = cp.excitation(psi, c, s, p, int(p[H_OFF_EXC]))
     core_signals(psi, c, s, x, mode, p, y, rate, out)
+
+
+@rhs_kernel
+def rhs_signals(psi, c, s, x, mode, p, out):
+    """dx/dpsi into out[:n] and the signals into out[n:], sharing one operating point: the
+    integrator's stages need both, and each costs about as much as the other alone."""
+    y, rate = cp.excitation(psi, c, s, p, int(p[H_OFF_EXC]))
+    n = int(p[H_N_STATES])
+    command, actual, dp, q_main, q_static, q_leak, q_pop = operating_point(psi, c, s, x, p)
+    derivatives(psi, c, s, x, mode, p, y, rate, command, dp, q_main + q_static + q_leak + q_pop, out[:n])
+    signal_values(x, mode, p, y, rate, command, actual, dp, q_main, q_static, q_leak, q_pop, out[n:])
 
 
 @rhs_kernel

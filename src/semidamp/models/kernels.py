@@ -23,6 +23,10 @@ functions, on the SciPy reference path) without any change to the integrator:
 ``invariants(psi, c, s, x, mode, p, out)`` (optional)
     Residuals of quantities the orbit must keep (a conserved mass minus its value); the
     periodic solver adds them to Newton's equations, which are singular without them.
+``rhs_signals(psi, c, s, x, mode, p, out)`` (optional, for speed)
+    dx/dpsi into ``out[:n]`` and the signals into ``out[n:]`` in one call. Every stage of
+    a step with harmonics or cycle integrals needs both; a model whose signals repeat its
+    right-hand side's work (flows, openings) saves that work by sharing it here.
 
 Decorate each with :func:`rhs_kernel` (the rhs, signals, switches and invariants share
 one signature), :func:`jacobian_kernel` or :func:`transition_kernel`; they compile once
@@ -200,23 +204,27 @@ class Kernels:
     switches: Callable | None = None
     transition: Callable | None = None
     invariants: Callable | None = None
+    #: optional, for speed: dx/dpsi into out[:n] and the signals into out[n:] in one call,
+    #: for the integrator's stages, which need both (without it they call rhs and signals)
+    rhs_signals: Callable | None = None
 
     def functions(self) -> tuple:
-        """(rhs, jacobian, signals, switches, transition, invariants), compiled, with stand-ins."""
+        """(rhs, jacobian, signals, switches, transition, invariants, rhs_signals), compiled,
+        with stand-ins."""
         return tuple(_compiled(f) for f in self._with_stand_ins())
 
     def _with_stand_ins(self) -> tuple:
         return (self.rhs, self.jacobian or no_jacobian, self.signals, self.switches or no_switches,
-                self.transition or no_transition, self.invariants or no_switches)
+                self.transition or no_transition, self.invariants or no_switches, self.rhs_signals or no_switches)
 
     def addresses(self) -> np.ndarray:
-        """The :func:`function_addresses` of :meth:`functions`, flat (12 int64): how the
+        """The :func:`function_addresses` of :meth:`functions`, flat (14 int64): how the
         compiled solvers take them."""
         cached = self.__dict__.get("_addresses")
         if cached is None:
             pairs = []
             signatures = (RHS_SIGNATURE, JACOBIAN_SIGNATURE, RHS_SIGNATURE, RHS_SIGNATURE, TRANSITION_SIGNATURE,
-                          RHS_SIGNATURE)
+                          RHS_SIGNATURE, RHS_SIGNATURE)
             for function, signature in zip(self._with_stand_ins(), signatures, strict=True):
                 if isinstance(function, Kernel):
                     pairs.extend(function.addresses)
@@ -265,7 +273,9 @@ class CompiledSystem:
     stiffness: float = 0.0  # the largest |eigenvalue| per rad expected (fast poppets, actuators)
     #: how fast (per rad) the chambers settle through the valve: the explicit integrator stays
     #: the better choice there (measured: at 1e4 Radau takes 2.7x DOP853's evaluations, with the
-    #: reversals of a sqrt law in every period), but past about 1e5 neither follows it
+    #: reversals of a sqrt law in every period), but past about 1e5 neither follows it. Only
+    #: a failed solve's message uses it; a model with a ``relaxation()`` method (the damper)
+    #: gives it from there instead, computed only then
     relaxation: float = 0.0
 
     def __post_init__(self) -> None:

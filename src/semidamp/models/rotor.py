@@ -27,8 +27,9 @@ from semidamp.models.damper import HydraulicDamper, quasi_static_drop
 from semidamp.models.kernels import FAIL, CompiledSystem, Kernels
 
 TWO_PI = 2.0 * math.pi
-ROTOR_KERNELS = Kernels(rk.rhs, rk.signals, rk.jacobian, rk.switches, rk.transition, rk.invariants)
-ROTOR_KERNELS_NO_INVARIANTS = Kernels(rk.rhs, rk.signals, rk.jacobian, rk.switches, rk.transition, None)
+ROTOR_KERNELS = Kernels(rk.rhs, rk.signals, rk.jacobian, rk.switches, rk.transition, rk.invariants, rk.rhs_signals)
+ROTOR_KERNELS_NO_INVARIANTS = Kernels(rk.rhs, rk.signals, rk.jacobian, rk.switches, rk.transition, None,
+                                      rk.rhs_signals)
 
 
 @dataclass(frozen=True)

@@ -137,10 +137,30 @@ def jacobian(psi, c, s, x, mode, p, J):
 def signals(psi, c, s, x, mode, p, out):
     i, y, rate = _motion(x, p)
     dk.core_signals(psi, c, s, x, mode, p, y, rate, out)
+    _blade_signals(psi, c, s, x, p, i, _acceleration(psi, c, s, x, p, out[dk.S_FORCE]), out)
+
+
+@rhs_kernel
+def rhs_signals(psi, c, s, x, mode, p, out):
+    """rhs into out[:n] and signals into out[n:] from one operating point of the damper."""
+    i, y, rate = _motion(x, p)
+    n = i + 2
+    f = out[:n]
+    sig = out[n:]
+    command, actual, dp, q_main, q_static, q_leak, q_pop = dk.operating_point(psi, c, s, x, p)
+    dk.derivatives(psi, c, s, x, mode, p, y, rate, command, dp, q_main + q_static + q_leak + q_pop, f)
+    dk.signal_values(x, mode, p, y, rate, command, actual, dp, q_main, q_static, q_leak, q_pop, sig)
+    acceleration = _acceleration(psi, c, s, x, p, sig[dk.S_FORCE])
+    f[i] = x[i + 1]
+    f[i + 1] = acceleration
+    _blade_signals(psi, c, s, x, p, i, acceleration, sig)
+
+
+@nb.njit(**INNER)
+def _blade_signals(psi, c, s, x, p, i, acceleration, out):
+    """The blade's signals (after the damper's) for its lag acceleration (rad/rad^2)."""
     o = int(p[H_OFF_ROTOR])
     omega = p[o + R_OMEGA]
-    force = out[dk.S_FORCE]
-    acceleration = _acceleration(psi, c, s, x, p, force)
     moment, coriolis = _moments(psi, c, s, p)
     zeta, zeta_rate = x[i], x[i + 1]
     lag_force = 0.0

@@ -86,8 +86,8 @@ GAUSS = 0.5 / math.sqrt(3.0)  # Gauss-Legendre nodes 1/2 -+ GAUSS on [0, 1]
 OK, STEP_TOO_SMALL, TOO_MANY_STEPS, NOT_FINITE, FAILED_SWITCH, TOO_MANY_EVENTS, NOT_CONVERGED, STALLED = range(8)
 
 # integer settings (``ci``)
-CI_ORDERS, CI_HAS_JAC, CI_VARIATIONAL, CI_STOP_SWITCH, CI_MAX_STEPS, CI_MAX_EVENTS = range(6)
-N_CI = 6
+CI_ORDERS, CI_HAS_JAC, CI_VARIATIONAL, CI_STOP_SWITCH, CI_MAX_STEPS, CI_MAX_EVENTS, CI_BOTH = range(7)
+N_CI = 7
 # float settings (``cf``)
 CF_RTOL, CF_H0 = range(2)
 N_CF = 2
@@ -149,8 +149,8 @@ def quadrature_tolerances(harm, integ, n_orders, sig_tol, out):
 
 # ----------------------------------------------------------------------------- one step
 @nb.njit(**INNER)
-def dop853_step(rhs, signals, psi, c0, s0, x, f0, h, mode, p, K, xs, x_new, sig, QI, harm, integ, n_orders,
-                n_quad):
+def dop853_step(rhs, signals, both, psi, c0, s0, x, f0, h, mode, p, K, xs, x_new, sig, QI, harm, integ, n_orders,
+                n_quad, buf):
     """One DOP853 step from (psi, x), f0 = f(psi, x): stages into K[0..12] (K[12] is f at
     the end, FSAL), the new state into ``x_new`` and, when ``n_quad`` > 0, the quadrature
     integrands of every stage into QI[0..12] (QI[0] must hold those at the start)."""
@@ -164,9 +164,17 @@ def dop853_step(rhs, signals, psi, c0, s0, x, f0, h, mode, p, K, xs, x_new, sig,
                 acc += A[st, j] * K[j, i]
             xs[i] = x[i] + h * acc
         cs, sn = rotate(c0, s0, C[st] * h)
-        rhs(psi + C[st] * h, cs, sn, xs, mode, p, K[st])
+        if n_quad == 0 or buf.size == 0:
+            rhs(psi + C[st] * h, cs, sn, xs, mode, p, K[st])
+            if n_quad > 0:
+                signals(psi + C[st] * h, cs, sn, xs, mode, p, sig)
+        else:  # the model's rhs_signals: both in one call
+            both(psi + C[st] * h, cs, sn, xs, mode, p, buf)
+            for i in range(n):
+                K[st, i] = buf[i]
+            for i in range(buf.size - n):
+                sig[i] = buf[n + i]
         if n_quad > 0:
-            signals(psi + C[st] * h, cs, sn, xs, mode, p, sig)
             quadrature_integrands(sig, cs, sn, harm, integ, n_orders, QI[st])
     for i in range(n):
         acc = 0.0
@@ -174,15 +182,24 @@ def dop853_step(rhs, signals, psi, c0, s0, x, f0, h, mode, p, K, xs, x_new, sig,
             acc += B[j] * K[j, i]
         x_new[i] = x[i] + h * acc
     cs, sn = rotate(c0, s0, h)
-    rhs(psi + h, cs, sn, x_new, mode, p, K[N_STAGES])
+    if n_quad == 0 or buf.size == 0:
+        rhs(psi + h, cs, sn, x_new, mode, p, K[N_STAGES])
+        if n_quad > 0:
+            signals(psi + h, cs, sn, x_new, mode, p, sig)
+    else:
+        both(psi + h, cs, sn, x_new, mode, p, buf)
+        for i in range(n):
+            K[N_STAGES, i] = buf[i]
+        for i in range(buf.size - n):
+            sig[i] = buf[n + i]
     if n_quad > 0:
-        signals(psi + h, cs, sn, x_new, mode, p, sig)
         quadrature_integrands(sig, cs, sn, harm, integ, n_orders, QI[N_STAGES])
 
 
 @nb.njit(**INNER)
-def error_norm(K, h, x, x_new, atol, rtol, QI, q_tol, n_quad):
-    """SciPy's DOP853 error norm of the states, and of each quadrature per unit step."""
+def error_norm(K, h, x, x_new, atol, rtol, QI, q_tol, n_quad, q5, q3):
+    """SciPy's DOP853 error norm of the states, and of each quadrature per unit step
+    (``q5``, ``q3``: work arrays of n_quad values)."""
     n = x.size
     e5sum = 0.0
     e3sum = 0.0
@@ -200,17 +217,23 @@ def error_norm(K, h, x, x_new, atol, rtol, QI, q_tol, n_quad):
     worst = 0.0
     if e5sum != 0.0 or e3sum != 0.0:
         worst = abs(h) * e5sum / math.sqrt((e5sum + 0.01 * e3sum) * n)
+    # the stages' sums row by row: contiguous in QI, so the loops vectorize
+    for i in range(n_quad):
+        q5[i] = 0.0
+        q3[i] = 0.0
+    for j in range(N_STAGES + 1):
+        w5, w3 = E5[j], E3[j]
+        if w5 == 0.0 and w3 == 0.0:
+            continue
+        for i in range(n_quad):
+            q5[i] += w5 * QI[j, i]
+            q3[i] += w3 * QI[j, i]
     for i in range(n_quad):
         unit = q_tol[i] * abs(h) / TWO_PI
         if unit <= 0.0:
             continue
-        e5 = 0.0
-        e3 = 0.0
-        for j in range(N_STAGES + 1):
-            e5 += E5[j] * QI[j, i]
-            e3 += E3[j] * QI[j, i]
-        e5 /= unit
-        e3 /= unit
+        e5 = q5[i] / unit
+        e3 = q3[i] / unit
         e5sq = e5 * e5
         if e5sq == 0.0:
             continue
@@ -487,8 +510,8 @@ def _settle(switches, transition, psi, c, s, x, mode, p, g, sw_kind):
 
 
 @nb.njit(**INNER)
-def _controlled_step(rhs, signals, psi, c0, s0, x, f, h_try, mode, p, K, xs, x_new, sig, QI, harm, integ, n_orders,
-                     n_quad, atol, rtol, q_tol, steps_left, counters):
+def _controlled_step(rhs, signals, both, psi, c0, s0, x, f, h_try, mode, p, K, xs, x_new, sig, QI, harm, integ,
+                     n_orders, n_quad, buf, atol, rtol, q_tol, q5, q3, steps_left, counters):
     """Take the step from psi with h_try, shrinking it until its error is at most 1.
     Returns (status, step taken, its error, whether it was shortened, attempts)."""
     attempts = 0
@@ -497,13 +520,13 @@ def _controlled_step(rhs, signals, psi, c0, s0, x, f, h_try, mode, p, K, xs, x_n
         attempts += 1
         if attempts > steps_left:
             return TOO_MANY_STEPS, h_try, math.inf, shortened, attempts
-        dop853_step(rhs, signals, psi, c0, s0, x, f, h_try, mode, p, K, xs, x_new, sig, QI, harm, integ, n_orders,
-                    n_quad)
+        dop853_step(rhs, signals, both, psi, c0, s0, x, f, h_try, mode, p, K, xs, x_new, sig, QI, harm, integ,
+                    n_orders, n_quad, buf)
         finite = True
         for i in range(x.size):
             if not (math.isfinite(x_new[i]) and math.isfinite(K[N_STAGES, i])):
                 finite = False
-        err = error_norm(K, h_try, x, x_new, atol, rtol, QI, q_tol, n_quad) if finite else math.inf
+        err = error_norm(K, h_try, x, x_new, atol, rtol, QI, q_tol, n_quad, q5, q3) if finite else math.inf
         if err <= 1.0:
             return OK, h_try, err, shortened, attempts
         counters[COUNT_REJECTED] += 1
@@ -549,8 +572,8 @@ def _root_on_dense(switches, F, x, psi, c0, s0, h, mode, p, k, g_start, g_end, t
 
 
 @nb.njit(**INNER)
-def _land(rhs, signals, switches, psi, c0, s0, x, f, h_full, mode, p, K, xs, x_new, sig, QI, harm, integ, n_orders,
-          n_quad, sw_kind, sw_tol, g_old, g_new, F, g_work, counters):
+def _land(rhs, signals, both, switches, psi, c0, s0, x, f, h_full, mode, p, K, xs, x_new, sig, QI, harm, integ,
+          n_orders, n_quad, buf, sw_kind, sw_tol, g_old, g_new, F, g_work, counters):
     """After an accepted step from psi over h_full: if a switch changed sign, find the first
     crossing on the dense output and take the step again with the length that ends just
     past it (full steps, refined by Illinois until the switch is within its tolerance).
@@ -578,8 +601,8 @@ def _land(rhs, signals, switches, psi, c0, s0, x, f, h_full, mode, p, K, xs, x_n
     h_land = theta_best * h_full
     side = 0
     for _ in range(30):
-        dop853_step(rhs, signals, psi, c0, s0, x, f, h_land, mode, p, K, xs, x_new, sig, QI, harm, integ, n_orders,
-                    n_quad)
+        dop853_step(rhs, signals, both, psi, c0, s0, x, f, h_land, mode, p, K, xs, x_new, sig, QI, harm, integ,
+                    n_orders, n_quad, buf)
         nfev += N_STAGES
         counters[COUNT_LANDINGS] += 1
         cs, sn = rotate(c0, s0, h_land)
@@ -730,7 +753,7 @@ def _record_grid(signals, psi, c, s, x, mode, p, sig, grid, g, grid_x, grid_mode
 
 
 @nb.njit(**dict(ALLOCATING, no_cfunc_wrapper=False))
-def integrate(rhs, jac, signals, switches, transition, p, x, mode, psi0, stops, ci, cf, atol, harm, integ, ext,
+def integrate(rhs, jac, signals, switches, transition, both, p, x, mode, psi0, stops, ci, cf, atol, harm, integ, ext,
               sig_tol, sw_kind, sw_tol, quad, extremes, phi, grid, grid_x, grid_mode, grid_sig, info, counters):
     """Integrate from (psi0, x, mode) to the last of ``stops`` (or to the first crossing of
     switch ``ci[CI_STOP_SWITCH]``); ``x`` and ``mode`` end as the final state.
@@ -759,8 +782,11 @@ def integrate(rhs, jac, signals, switches, transition, p, x, mode, psi0, stops, 
     F = np.zeros((7, n))
     sig = np.zeros(max(n_sig, 1))
     QI = np.zeros((N_STAGES + 1, max(n_quad, 1)))
+    buf = np.zeros(n + n_sig if ci[CI_BOTH] != 0 else 0)  # for the model's rhs_signals
     q_tol = np.zeros(max(n_quad, 1))
     quadrature_tolerances(harm, integ, n_orders, sig_tol, q_tol)
+    q5 = np.zeros(max(n_quad, 1))
+    q3 = np.zeros(max(n_quad, 1))
     g_old = np.zeros(max(n_sw, 1))
     g_new = np.zeros(max(n_sw, 1))
     g_a = np.zeros(max(n_sw, 1))
@@ -809,6 +835,7 @@ def integrate(rhs, jac, signals, switches, transition, p, x, mode, psi0, stops, 
     err_old = 1e-4
     next_stop = 0
     steps = 0
+    start_ready = False  # QI[0] holds the integrands at the step's start (the last step's end)
     while psi < psi_end:
         # a stop within rounding of where we are is where we are (a grid point on a kink)
         while stops[next_stop] <= psi + 1e-13 * (1.0 + abs(psi)) and next_stop < stops.size - 1:
@@ -819,12 +846,12 @@ def integrate(rhs, jac, signals, switches, transition, p, x, mode, psi0, stops, 
             continue
         lands = psi + h >= stop - 1e-12 * (1.0 + abs(stop))
         h_try = stop - psi if lands else h
-        if n_quad > 0:
+        if n_quad > 0 and not start_ready:
             signals(psi, c0, s0, x, mode, p, sig)
             quadrature_integrands(sig, c0, s0, harm, integ, n_orders, QI[0])
         status, h_try, err, shortened, attempts = _controlled_step(
-            rhs, signals, psi, c0, s0, x, f, h_try, mode, p, K, xs, x_new, sig, QI, harm, integ, n_orders, n_quad,
-            atol, rtol, q_tol, ci[CI_MAX_STEPS] - steps, counters)
+            rhs, signals, both, psi, c0, s0, x, f, h_try, mode, p, K, xs, x_new, sig, QI, harm, integ, n_orders, n_quad,
+            buf, atol, rtol, q_tol, q5, q3, ci[CI_MAX_STEPS] - steps, counters)
         steps += attempts
         nfev += attempts * N_STAGES
         if status != OK:
@@ -849,9 +876,9 @@ def integrate(rhs, jac, signals, switches, transition, p, x, mode, psi0, stops, 
         if n_sw > 0:
             cs, sn = rotate(c0, s0, h_try)
             switches(psi + h_try, cs, sn, x_new, mode, p, g_new)
-            event, h_land, evals = _land(rhs, signals, switches, psi, c0, s0, x, f, h_try, mode, p, K, xs, x_new, sig,
-                                         QI, harm, integ, n_orders, n_quad, sw_kind, sw_tol, g_old, g_new, F, g_a,
-                                         counters)
+            event, h_land, evals = _land(rhs, signals, both, switches, psi, c0, s0, x, f, h_try, mode, p, K, xs,
+                                         x_new, sig, QI, harm, integ, n_orders, n_quad, buf, sw_kind, sw_tol, g_old,
+                                         g_new, F, g_a, counters)
             nfev += evals
             if event >= 0:
                 h_try = h_land
@@ -897,6 +924,12 @@ def integrate(rhs, jac, signals, switches, transition, p, x, mode, psi0, stops, 
             if events > ci[CI_MAX_EVENTS]:
                 status = TOO_MANY_EVENTS
                 break
+        # the next step starts where this one ended, with the same state and modes unless
+        # a transition changed them: its integrands there are this step's last stage's
+        start_ready = event < 0 or sw_kind[event] != EVENT
+        if n_quad > 0 and start_ready:
+            for i in range(n_quad):
+                QI[0, i] = QI[N_STAGES, i]
         for k in range(n_sw):
             g_old[k] = g_new[k]
         g = _record_grid(signals, psi, c0, s0, x, mode, p, sig, grid, g, grid_x, grid_mode, grid_sig)
@@ -980,8 +1013,8 @@ _M = types.float64[:, ::1]
 #: The signature of :func:`integrate`: the periodic solvers take it as a first-class
 #: function, so that its code is compiled once and not linked (and optimized again) into
 #: every solver that calls it.
-INTEGRATE_SIGNATURE = types.void(RHS_TYPE, JACOBIAN_TYPE, RHS_TYPE, RHS_TYPE, TRANSITION_TYPE, _V, _V, _I,
-                                 types.float64, _V, _I, _V, _V, _I, _I, _I, _V, _I, _V, _V, _M, _M, _V, _M,
+INTEGRATE_SIGNATURE = types.void(RHS_TYPE, JACOBIAN_TYPE, RHS_TYPE, RHS_TYPE, TRANSITION_TYPE, RHS_TYPE, _V, _V,
+                                 _I, types.float64, _V, _I, _V, _V, _I, _I, _I, _V, _I, _V, _V, _M, _M, _V, _M,
                                  types.int64[:, ::1], _M, _V, _I)
 INTEGRATE_TYPE = types.FunctionType(INTEGRATE_SIGNATURE)
 integrate_from_addresses = from_addresses_of(INTEGRATE_TYPE)

@@ -28,6 +28,7 @@ from semidamp.models.kernels import (
 from semidamp.solvers.integrator import (
     CF_H0,
     CF_RTOL,
+    CI_BOTH,
     CI_HAS_JAC,
     CI_MAX_EVENTS,
     CI_MAX_STEPS,
@@ -56,8 +57,8 @@ from semidamp.solvers.integrator import (
 )
 
 # integer settings of the periodic solver (``pi``)
-PI_ORDERS, PI_HAS_JAC, PI_RUN_IN, PI_MAX_STEPS, PI_MAX_EVENTS, PI_MAX_ITERATIONS = range(6)
-N_PI = 6
+PI_ORDERS, PI_HAS_JAC, PI_RUN_IN, PI_MAX_STEPS, PI_MAX_EVENTS, PI_MAX_ITERATIONS, PI_BOTH = range(7)
+N_PI = 7
 # float settings (``pf``)
 PF_RTOL, PF_TOLERANCE = range(2)
 N_PF = 2
@@ -205,9 +206,9 @@ def _invariants_at(invariants, psi, x, mode, p, xscale, r, grad, work, r2):
 
 
 @nb.njit(**ALLOCATING)
-def solve_one(integrate, rhs, jac, signals, switches, transition, invariants, p, x0, mode0, kinks, pi, pf, xscale,
-              harm, integ, ext, sig_scale, sw_kind, sw_scale, inv_scale, x_out, mode_out, monodromy, quad, extremes,
-              out, counters):
+def solve_one(integrate, rhs, jac, signals, switches, transition, invariants, both, p, x0, mode0, kinks, pi, pf,
+              xscale, harm, integ, ext, sig_scale, sw_kind, sw_scale, inv_scale, x_out, mode_out, monodromy, quad,
+              extremes, out, counters):
     """The periodic orbit of one model by a run-in and Newton shooting on one window.
 
     The run-in integrates from the guess (x0, mode0) at psi = 0 to the first crossing of
@@ -230,6 +231,7 @@ def solve_one(integrate, rhs, jac, signals, switches, transition, invariants, p,
     ci[CI_HAS_JAC] = pi[PI_HAS_JAC]
     ci[CI_MAX_STEPS] = pi[PI_MAX_STEPS]
     ci[CI_MAX_EVENTS] = pi[PI_MAX_EVENTS]
+    ci[CI_BOTH] = pi[PI_BOTH]
     cf = np.zeros(N_CF)
     cf[CF_RTOL] = rtol
     cf[CF_H0] = 1e-2
@@ -257,7 +259,7 @@ def solve_one(integrate, rhs, jac, signals, switches, transition, invariants, p,
         for i in range(kinks.size):  # a loop: a slice assignment brings shape-checking code
             stops[i] = kinks[i]
         stops[kinks.size] = TWO_PI
-        integrate(rhs, jac, signals, switches, transition, p, x, mode, 0.0, stops, ci, cf, atol, empty_i, empty_i,
+        integrate(rhs, jac, signals, switches, transition, both, p, x, mode, 0.0, stops, ci, cf, atol, empty_i, empty_i,
                   empty_i, sig_tol, sw_kind, sw_tol, dummy_quad, dummy_ext, phi, no_grid, no_grid_x, no_grid_m,
                   no_grid_s, info, counters)
         nfev += int(info[INFO_NFEV])
@@ -304,8 +306,8 @@ def solve_one(integrate, rhs, jac, signals, switches, transition, invariants, p,
                 phi[i, j] = 1.0 if i == j else 0.0
         for i in range(mode.size):
             mw[i] = mode[i]
-        integrate(rhs, jac, signals, switches, transition, p, xw, mw, psi_w, stops, ci, cf, atol, harm, integ, ext,
-                  sig_tol, sw_kind, sw_tol, quad, extremes, phi, grid, grid_x, grid_m, grid_s, info, counters)
+        integrate(rhs, jac, signals, switches, transition, both, p, xw, mw, psi_w, stops, ci, cf, atol, harm, integ,
+                  ext, sig_tol, sw_kind, sw_tol, quad, extremes, phi, grid, grid_x, grid_m, grid_s, info, counters)
         nfev += int(info[INFO_NFEV])
         njev += int(info[INFO_NJEV])
         events = int(info[INFO_EVENTS])  # of the last period: its mode changes and landings
@@ -387,8 +389,9 @@ def _solve_one_at(fns, p, x0, mode0, kinks, pi, pf, xscale, harm, integ, ext, si
     solve_one(integrate_from_addresses(fns[0], fns[1]), rhs_from_addresses(fns[2], fns[3]),
               jacobian_from_addresses(fns[4], fns[5]), rhs_from_addresses(fns[6], fns[7]),
               rhs_from_addresses(fns[8], fns[9]), transition_from_addresses(fns[10], fns[11]),
-              rhs_from_addresses(fns[12], fns[13]), p, x0, mode0, kinks, pi, pf, xscale, harm, integ, ext, sig_scale,
-              sw_kind, sw_scale, inv_scale, x_out, mode_out, monodromy, quad, extremes, out, counters)
+              rhs_from_addresses(fns[12], fns[13]), rhs_from_addresses(fns[14], fns[15]), p, x0, mode0, kinks, pi, pf,
+              xscale, harm, integ, ext, sig_scale, sw_kind, sw_scale, inv_scale, x_out, mode_out, monodromy, quad,
+              extremes, out, counters)
 
 
 I2 = types.int64[:, ::1]
@@ -409,12 +412,13 @@ def _solve_batch(fns, P, X0, MODE0, KINKS, n_kinks, pi, pf, XSCALE, harm, integ,
     switches = rhs_from_addresses(fns[8], fns[9])
     transition = transition_from_addresses(fns[10], fns[11])
     invariants = rhs_from_addresses(fns[12], fns[13])
+    both = rhs_from_addresses(fns[14], fns[15])
     n_cases = P.shape[0]
     n_chunks = (n_cases + chunk - 1) // chunk
     for c in nb.prange(n_chunks):
         for row in range(c * chunk, min((c + 1) * chunk, n_cases)):
             kinks = KINKS[row, : n_kinks[row]].copy()
-            solve_one(integrate, rhs, jac, signals, switches, transition, invariants, P[row], X0[row], MODE0[row],
+            solve_one(integrate, rhs, jac, signals, switches, transition, invariants, both, P[row], X0[row], MODE0[row],
                       kinks, pi, pf, XSCALE[row], harm, integ, ext, SIG_SCALE[row], sw_kind, SW_SCALE[row],
                       INV_SCALE[row],
                       X_OUT[row], MODE_OUT[row], MONODROMY[row], QUAD[row], EXTREMES[row], OUT[row], COUNTERS[row])
@@ -434,6 +438,7 @@ def _sample(fns, p, x0, mode0, kinks, grid, pi, pf, xscale, harm, integ, ext, si
     signals = rhs_from_addresses(fns[6], fns[7])
     switches = rhs_from_addresses(fns[8], fns[9])
     transition = transition_from_addresses(fns[10], fns[11])
+    both = rhs_from_addresses(fns[14], fns[15])
     n = x0.size
     rtol = pf[PF_RTOL]
     ci = np.zeros(N_CI, dtype=np.int64)
@@ -451,8 +456,8 @@ def _sample(fns, p, x0, mode0, kinks, grid, pi, pf, xscale, harm, integ, ext, si
     mode = mode0.copy()
     empty = np.zeros(0, dtype=np.int64)
     phi = identity(n)
-    integrate(rhs, jac, signals, switches, transition, p, x, mode, 0.0, stops, ci, cf, rtol * xscale, empty, empty,
-              empty, rtol * sig_scale, sw_kind, 1e-3 * rtol * sw_scale, np.zeros(1), np.zeros((1, 4)), phi, grid,
+    integrate(rhs, jac, signals, switches, transition, both, p, x, mode, 0.0, stops, ci, cf, rtol * xscale, empty,
+              empty, empty, rtol * sig_scale, sw_kind, 1e-3 * rtol * sw_scale, np.zeros(1), np.zeros((1, 4)), phi, grid,
               grid_x, grid_mode, grid_sig, info, counters)
     _ = harm, integ, ext
 

@@ -580,10 +580,14 @@ def _refine(signals, e, sense, index, row, store, store_mode, p, extremes, xs, x
 
 # ----------------------------------------------------------------------------- the integrator
 @nb.njit(**dict(ALLOCATING, no_cfunc_wrapper=False))
-def integrate_radau(rhs, jac, signals, switches, transition, p, x, mode, psi0, stops, ci, cf, atol, harm, integ, ext,
-                    sig_tol, sw_kind, sw_tol, quad, extremes, phi, grid, grid_x, grid_mode, grid_sig, info, counters):
+def integrate_radau(rhs, jac, signals, switches, transition, both, p, x, mode, psi0, stops, ci, cf, atol, harm, integ,
+                    ext, sig_tol, sw_kind, sw_tol, quad, extremes, phi, grid, grid_x, grid_mode, grid_sig, info,
+                    counters):
     """:func:`semidamp.solvers.integrator.integrate` with the Radau IIA method (same arguments
-    and results; the quadratures are not error-controlled, their accuracy follows the states')."""
+    and results; the quadratures are not error-controlled, their accuracy follows the states'.
+    The model's ``both`` is not used: the quadratures take the signals at the stages only
+    once the collocation has converged, not at every iteration's evaluation)."""
+    _ = both
     n = x.size
     n_sig = sig_tol.size
     n_sw = sw_kind.size
