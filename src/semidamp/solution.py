@@ -15,7 +15,10 @@ def floquet_multipliers(monodromy) -> tuple[tuple[float, float], ...]:
     """Eigenvalues of a monodromy matrix as (re, im) pairs, largest modulus first."""
     if monodromy is None:
         return ()
-    values = np.linalg.eigvals(np.asarray(monodromy, dtype=float))
+    matrix = np.asarray(monodromy, dtype=float)
+    if matrix.shape == (1, 1):  # the single-state damper: no eigensolver needed
+        return ((float(matrix[0, 0]), 0.0),)
+    values = np.linalg.eigvals(matrix)
     values = values[np.argsort(-np.abs(values), kind="stable")]
     return tuple((float(v.real), float(v.imag)) for v in values)
 

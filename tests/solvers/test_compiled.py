@@ -141,3 +141,23 @@ def test_the_summary_is_kept_per_order_and_follows_a_replaced_report():
     again = solution.summary(8)
     assert again is not first and again.solver.message == "replaced"
     assert again.peak_force == first.peak_force
+
+
+def test_a_step_failure_on_chambers_that_settle_too_fast_says_so():
+    """The relaxation rate is computed only for the message of such a failure. Small chambers
+    behind a slot forty times wider than Table 2's settle far faster than any integrator
+    follows, and the message names the rate."""
+    case = sd.load_case({"valve": {"width": 0.2}, "damper": {"chamber_volume": 8.6e-5}})
+    model = case.model()
+    rate = model.relaxation()
+    assert rate > 5e4
+    solution = CompiledShooting(rtol=1e-6, tolerance=1e-6, max_steps=300, raise_on_failure=False).solve(model)
+    assert not solution.report.converged
+    assert "settle through the valve" in solution.report.message and f"{rate:.2g}" in solution.report.message
+
+
+def test_a_single_state_s_relaxation_is_its_stiffness():
+    """Two estimates of 1/tau per rad, E (1/V1 + 1/V2) dQ/d dp / Omega: the packed one at the
+    chambers' mid volumes, the NumPy model's over the stroke."""
+    model = sd.load_case(None).model()
+    assert model.relaxation() == pytest.approx(model.stiffness(), rel=0.05)

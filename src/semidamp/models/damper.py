@@ -28,8 +28,14 @@ from semidamp.restrictors import require_integrable_at_zero
 from semidamp.valve import ActiveValve
 
 CHAMBER_MODELS = ("single-state", "two-chamber")
-KERNELS = Kernels(dk.rhs, dk.signals, dk.jacobian, dk.switches, dk.transition, dk.invariants)
-NO_INVARIANTS = Kernels(dk.rhs, dk.signals, dk.jacobian, dk.switches, dk.transition, None)
+KERNELS = Kernels(dk.rhs, dk.signals, dk.jacobian, dk.switches, dk.transition, dk.invariants, dk.rhs_signals)
+#: Azimuths (rad) of the quasi-static pressure scale and of the valve's relaxation rate;
+#: built once: a sweep packs thousands of dampers, and each linspace costs microseconds.
+SCALE_AZIMUTHS = np.linspace(0.0, 2.0 * np.pi, 721)
+SLOPE_AZIMUTHS = np.linspace(0.0, 2.0 * np.pi, 73)
+SCALE_AZIMUTHS.flags.writeable = False
+SLOPE_AZIMUTHS.flags.writeable = False
+NO_INVARIANTS = Kernels(dk.rhs, dk.signals, dk.jacobian, dk.switches, dk.transition, None, dk.rhs_signals)
 
 
 def quasi_static_drop(valve: ActiveValve, geometry: DamperGeometry, excitation, psi) -> np.ndarray:
@@ -102,13 +108,16 @@ class HydraulicDamper(KernelModel, AbstractDamperModel):
         g, fl, valve = self.geometry, self.fluid, self.valve
         two = self.chambers == "two-chamber"
         omega = self.excitation.angular_frequency
-        psi = np.linspace(0.0, 2.0 * np.pi, 721)
-        drop = quasi_static_drop(valve, g, self.excitation, psi)
-        dp_scale = float(np.max(np.abs(drop))) if np.any(drop) else 1e6
-        dp_scale = min(dp_scale, g.compression_pressure(*self.excitation.stroke(), float(fl.modulus(g.charge_pressure))
-                                                        if two else fl.bulk_modulus))
+        psi = SCALE_AZIMUTHS
         if self.pressure_scale is not None:
             dp_scale = float(self.pressure_scale)
+            drop_0 = float(quasi_static_drop(valve, g, self.excitation, 0.0))
+        else:
+            drop = quasi_static_drop(valve, g, self.excitation, psi)
+            dp_scale = float(np.max(np.abs(drop))) if np.any(drop) else 1e6
+            modulus = float(fl.modulus(g.charge_pressure)) if two else fl.bulk_modulus
+            dp_scale = min(dp_scale, g.compression_pressure(*self.excitation.stroke(), modulus))
+            drop_0 = float(drop[0])
         p0 = g.charge_pressure
         pscale = max(dp_scale, p0) if two else dp_scale
         header = np.zeros(dk.HEADER)
@@ -189,7 +198,7 @@ class HydraulicDamper(KernelModel, AbstractDamperModel):
         header[dk.H_OFF_NET] = dk.HEADER + exc.size + act.size
         params = np.concatenate([header, exc, act, net])
         # initial state: the quasi-static pressure difference around the charge pressure
-        dp0 = float(np.clip(drop[0], -dp_scale, dp_scale))  # bounded where compression limits the pressure
+        dp0 = min(max(drop_0, -dp_scale), dp_scale)  # bounded where compression limits the pressure
         if two:
             half = 0.5 * dp0
             low = fl.min_pressure + 0.05 * (p0 - fl.min_pressure)
@@ -231,12 +240,6 @@ class HydraulicDamper(KernelModel, AbstractDamperModel):
         mass_scale = np.array([header[dk.H_MASS0]]) if n_inv else np.empty(0)
         self._dp_scale = dp_scale
         self._pscale = pscale
-        # the chambers relax through the valve at E/V dQ/d dp (1/tau of the single-state model):
-        # fast for a wide-open valve on small chambers
-        samples = np.linspace(0.0, 2.0 * math.pi, 73)
-        valve_slope = float(np.max(np.abs(valve.flow_derivative(np.full(samples.shape, 0.5 * dp_scale), samples))))
-        modulus = float(fl.modulus(p0)) if two else fl.bulk_modulus
-        relaxation = modulus * (1.0 / g.chamber_volume + 1.0 / g.chamber_volume_2) * valve_slope / omega
         fast = 0.0
         if self.relief is not None:
             fast = max(fast, 2.0 * math.pi * self.relief.natural_frequency / omega)
@@ -255,8 +258,19 @@ class HydraulicDamper(KernelModel, AbstractDamperModel):
             extreme_signals=extremes, switch_kinds=tuple(kinds), switch_scale=switch_scale,
             switch_names=dk.SWITCH_NAMES, n_invariants=n_inv, invariant_scale=mass_scale,
             initial_mode=np.zeros(dk.N_MODES, dtype=np.int64), stops=kinks, run_in_switch=dk.SW_CROSS,
-            has_jacobian=True, stiffness=fast, relaxation=relaxation,
+            has_jacobian=True, stiffness=fast,
         )
+
+    def relaxation(self) -> float:
+        """How fast (per rad) the chambers settle through the valve, E/V dQ/d dp (1/tau of
+        the single-state model): fast for a wide-open valve on small chambers. Only a failed
+        solve's message needs it, so it is not computed with every packing."""
+        g, fl = self.geometry, self.fluid
+        samples = SLOPE_AZIMUTHS
+        slope = float(np.max(np.abs(self.valve.flow_derivative(np.full(samples.shape, 0.5 * self._dp_scale),
+                                                               samples))))
+        modulus = float(fl.modulus(g.charge_pressure)) if self.chambers == "two-chamber" else fl.bulk_modulus
+        return modulus * (1.0 / g.chamber_volume + 1.0 / g.chamber_volume_2) * slope / self.excitation.angular_frequency
 
     def _replenished_charge(self) -> float:
         """The charge pressure whose mass the periodic orbit with check valves has.

@@ -17,6 +17,7 @@ import numpy as np
 from semidamp.errors import InputError
 from semidamp.excitation import AbstractExcitation
 from semidamp.models.base import AbstractDamperModel
+from semidamp.models.damper import SCALE_AZIMUTHS, SLOPE_AZIMUTHS
 from semidamp.models.packing import relief_of
 from semidamp.params import DamperGeometry, Fluid
 from semidamp.restrictors import require_integrable_at_zero
@@ -56,7 +57,7 @@ class SingleStateDamper(AbstractDamperModel):
         self.geometry.check_stroke(*self.excitation.stroke())
         scale = self.pressure_scale
         if scale is None:
-            psi = np.linspace(0.0, 2.0 * np.pi, 721)
+            psi = SCALE_AZIMUTHS
             if self.valve.restrictor.has_pressure_drop:
                 scale = float(np.max(np.abs(quasi_static_pressure(self.valve, self.geometry, self.excitation, psi))))
                 scale = min(scale, self.geometry.compression_pressure(*self.excitation.stroke(),
@@ -91,8 +92,14 @@ class SingleStateDamper(AbstractDamperModel):
         if not hasattr(self, "_compiled"):
             kernel = HydraulicDamper(self.geometry, self.fluid, self.valve, self.excitation,
                                      pressure_scale=self._scale)
+            object.__setattr__(self, "_kernel", kernel)
             object.__setattr__(self, "_compiled", kernel.compiled())
         return self._compiled
+
+    def relaxation(self) -> float:
+        """The compiled damper's :meth:`~semidamp.models.damper.HydraulicDamper.relaxation`."""
+        self.compiled()
+        return self._kernel.relaxation()
 
     def rescaled(self, solution, factor: float):
         """This damper with its pressure scale from the solution's peak force, when the
@@ -151,7 +158,7 @@ class SingleStateDamper(AbstractDamperModel):
         return np.array([self._scale])
 
     def stiffness(self):
-        psi = np.linspace(0.0, 2.0 * np.pi, 73)
+        psi = SLOPE_AZIMUTHS
         dp = 0.5 * self._scale
         slope = np.abs(self.valve.flow_derivative(np.full(psi.shape, dp), psi))
         return float(np.max(self.capacity_rate(psi) * slope) / self.angular_frequency)

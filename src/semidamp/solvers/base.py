@@ -144,7 +144,8 @@ class AbstractPeriodicSolver(ABC):
                 break
             model = rescaled
             solution = self._solve(model, x0)
-        solution.report = replace(solution.report, rtol=float(self.rtol))
+        if solution.report.rtol != float(self.rtol):  # a new report would drop the summary kept for it
+            solution.report = replace(solution.report, rtol=float(self.rtol))
         if solution.report.converged:
             failure = self.check(solution)
             if failure:

@@ -160,7 +160,7 @@ class CompiledShooting(AbstractPeriodicSolver):
         elif status in STATUS_MESSAGES:
             message = "the compiled integrator failed: " + STATUS_MESSAGES[status].format(
                 max_steps=self.max_steps, max_events=self.max_events)
-            relaxation = model.compiled().relaxation
+            relaxation = model.relaxation() if hasattr(model, "relaxation") else model.compiled().relaxation
             if status == it.TOO_MANY_STEPS and relaxation > EXTREME_RELAXATION:
                 message += (f" Here the chambers settle through the valve {relaxation:.2g} times per radian of the "
                             "cycle, faster than an integrator follows through the valve's reversals: a valve this "
