@@ -865,11 +865,6 @@ def integrate(rhs, jac, signals, switches, transition, both, p, x, mode, psi0, s
         else:
             factor = SAFETY * err ** (ERROR_EXPONENT + 0.2 * PI_BETA) * err_old**PI_BETA
             h_next = h_try * min(MAX_FACTOR, max(MIN_FACTOR, factor))
-        if shortened and h_next > h_try:
-            # as in Hairer's code, no growth right after a rejection: next to a sqrt-law
-            # reversal, where the stability limit shrinks with the distance to it, growing
-            # again at once was rejected again (measured: 55 -> 45 rejections a solve)
-            h_next = h_try
         err_old = max(err, 1e-4)
         event = -1
         h_full = h_try
