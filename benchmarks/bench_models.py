@@ -12,8 +12,8 @@ models, all on the Table 1 schedule at Table 2 values:
 
 For each model a reference is computed by an independent integrator (SciPy's DOP853,
 marched to its periodic state at rtol 1e-10); then semidamp's compiled shooting at a ladder
-of tolerances, and per model the loosest tolerance whose harmonics are within 1e-6 of the
-peak force of the reference is timed: the cost "at the same accuracy". The peer beside it
+of tolerances; every tolerance whose harmonics are within 1e-6 of the peak force of the
+reference is timed, and the cheapest is the cost "at the same accuracy". The peer beside it
 is what a user of SciPy would run on the same model: semidamp's SciPy time marching
 (``solve_ivp`` with events for every switch) at rtol 1e-8.
 """
@@ -63,7 +63,11 @@ def harmonic_error(summary, reference) -> float:
 
 
 def at_the_same_accuracy(model, reference, integrator: str, tolerances, repeats: int):
-    """(rtol, seconds, error, report) at the loosest rtol whose harmonics meet TARGET."""
+    """(rtol, seconds, error, report) at the cheapest rtol whose harmonics meet TARGET: what a
+    user tuning the tolerance for this accuracy would pick. The loosest one that meets it is
+    not always the cheapest: at rtol = tolerance the periodicity test sits at the integrator's
+    noise, and a first Newton window just above it costs two more."""
+    best = None
     for rtol in tolerances:
         solver = CompiledShooting(rtol=rtol, tolerance=rtol, integrator=integrator, raise_on_failure=False)
         solution = solver.solve(model)  # compiles on first use, outside the timing
@@ -72,8 +76,13 @@ def at_the_same_accuracy(model, reference, integrator: str, tolerances, repeats:
         error = harmonic_error(solution.summary(8), reference)
         if error <= TARGET:
             seconds, solution = timed(lambda s=solver, m=model: s.solve(m), repeats)
-            return rtol, seconds, error, solution.report
-    raise SystemExit(f"{integrator}: no tolerance down to {tolerances[-1]:g} meets the accuracy target")
+            if best is None or seconds < best[1]:
+                best = (rtol, seconds, error, solution.report)
+            elif seconds > 2 * best[1]:
+                break  # tighter only costs more from here
+    if best is None:
+        raise SystemExit(f"{integrator}: no tolerance down to {tolerances[-1]:g} meets the accuracy target")
+    return best
 
 
 def main() -> None:
@@ -105,6 +114,32 @@ def main() -> None:
         print(f"| {name} | {n} | {report.integrator.split()[0]}, {rtol:.0e} | {seconds * 1e3:.2f} | "
               f"{seconds / single:.1f}x | {error:.1e} | {report.events} | {others} | {peer * 1e3:.0f} |")
     print("\ntarget: each model at most 5x the single-state case")
+    if not args.quick:
+        crossover(repeats)
+
+
+def crossover(repeats: int) -> None:
+    """Which integrator for fast poppets: DOP853 and Radau at the same accuracy as the poppets'
+    natural frequency rises (the mass falls as 1/f^2), damped and buzzing. The reference is
+    the compiled DOP853 at rtol 1e-11 (periodic to 1e-10), and beside it how far Radau at
+    1e-10 is from it."""
+    print("\n## Integrator choice against the poppets' natural frequency (two chambers, Table 1)\n")
+    print("| poppet frequency, Hz | zeta | stiffness per rad | references' gap / peak | DOP853: rtol, ms | "
+          "Radau: rtol, ms | faster |")
+    print("| ---: | ---: | ---: | ---: | ---: | ---: | --- |")
+    base = sd.load_case(dict(TWO, relief=POPPETS)).relief.natural_frequency
+    for frequency in (base, 4 * base, 16 * base):
+        for zeta in (4.0, 0.7):
+            mass = POPPETS["mass"] * (base / frequency) ** 2
+            model = sd.load_case(dict(TWO, relief=dict(POPPETS, mass=mass, damping_ratio=zeta))).model()
+            reference = CompiledShooting(rtol=1e-11, tolerance=1e-10, integrator="DOP853").solve(model).summary(8)
+            check = CompiledShooting(rtol=1e-10, tolerance=1e-10, integrator="Radau").solve(model).summary(8)
+            picks = {k: at_the_same_accuracy(model, reference, k, (1e-4, 1e-5, 1e-6, 1e-7, 1e-8), repeats)
+                     for k in ("DOP853", "Radau")}
+            cells = " | ".join(f"{picks[k][0]:.0e}, {picks[k][1] * 1e3:.2f}" for k in ("DOP853", "Radau"))
+            faster = min(picks, key=lambda k: picks[k][1])
+            print(f"| {frequency:.0f} | {zeta:g} | {model.compiled().stiffness:.0f} | "
+                  f"{harmonic_error(check, reference):.1e} | {cells} | {faster} |", flush=True)
 
 
 if __name__ == "__main__":

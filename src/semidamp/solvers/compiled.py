@@ -23,9 +23,12 @@ from semidamp.solvers.base import AbstractPeriodicSolver
 TWO_PI = 2.0 * math.pi
 
 #: Above this stiffness (the model's fastest eigenvalue, per rad of psi) "auto" integrates
-#: with Radau: an explicit step is then limited by stability, not accuracy (a 360 Hz
-#: relief poppet at 3 Hz has 120 per rad; measured in benchmarks/bench_models.py).
-STIFF_THRESHOLD = 50.0
+#: with Radau. Below it DOP853 is limited by stability but still cheaper: measured in
+#: benchmarks/bench_models.py (its crossover table) at the same accuracy, relief poppets of
+#: 260 Hz (87 per rad) cost 7.7 ms with DOP853 and 9.0 with Radau when damped, 18 and 24 ms
+#: when they buzz; at 4 kHz (1400 per rad) damped poppets cost 43 ms with DOP853 and 11 with
+#: Radau. A chamber held by an open check valve (about 1000 per rad) stays with Radau.
+STIFF_THRESHOLD = 500.0
 
 #: A relaxation rate (per rad, CompiledSystem.relaxation) past which a step failure is explained
 #: by it: measured, DOP853 follows a Table 2 damper up to about 4e4 (a slot forty times wider, 0.2 m).

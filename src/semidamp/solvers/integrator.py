@@ -865,6 +865,12 @@ def integrate(rhs, jac, signals, switches, transition, both, p, x, mode, psi0, s
         else:
             factor = SAFETY * err ** (ERROR_EXPONENT + 0.2 * PI_BETA) * err_old**PI_BETA
             h_next = h_try * min(MAX_FACTOR, max(MIN_FACTOR, factor))
+        if shortened and h_next > h_try:
+            # as in Hairer's codes, no growth right after a rejection: at the stability limit
+            # (a poppet ringing at hundreds of Hz, the chambers next to a reversal) growing
+            # again at once is rejected again (measured: DOP853 on the damped relief poppets
+            # of benchmarks/bench_models.py 8.7 -> 3.9 ms a solve)
+            h_next = h_try
         err_old = max(err, 1e-4)
         event = -1
         h_full = h_try
