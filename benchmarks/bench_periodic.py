@@ -336,7 +336,7 @@ def main() -> None:
     warm = statistics.median(cli_time(None) for _ in range(3))
     with tempfile.TemporaryDirectory() as empty:
         cold = cli_time(empty)
-    print(f"`semidamp solve`: warm compile cache {warm:.2f} s (target <= 1.5 s), "
+    print(f"`semidamp solve`: warm compile cache {warm:.2f} s (target <= 1.0 s), "
           f"cold cache {cold:.2f} s (target <= 15 s)")
     grid_rate = throughput[(f"{int(len(grid) ** 0.5)}^2 amplitude-phase grid", os.cpu_count() or 1)]
     print(f"\nsolve_many on the grid: {grid_rate:.0f} solutions/s (target >= 10000), "

@@ -1,0 +1,81 @@
+"""What limits the step next to a velocity reversal of the paper's damper: order or stability?
+
+Run as ``python benchmarks/study_crossing.py``. On the 3R case of Fig. 13 (X_V = 0.25,
+phase 36 deg) at Table 2 values, from its periodic state, with SciPy's integrators on the
+NumPy model of Eq. 16 (independent of semidamp's compiled path):
+
+1. DOP853 over one period at rtol 1e-4 (atol = rtol x the pressure scale): the step sizes,
+   and h |d f / d dp| of every step of 1 degree or more (DOP853's stability limit on the
+   negative real axis is about 6: a step near it is limited by stability, not accuracy);
+2. where dp crosses zero, and how far that is from the velocity's zero;
+3. the approach to the crossing integrated in w = sqrt|dp| as the independent variable
+   (psi as a function of w, d psi / d w = 2 w / f(psi, +-w^2)), which removes a
+   |psi - psi_c|^(3/2) corner if there is one, against the same stretch in psi;
+4. Radau (SciPy's) on the same period: its step sizes.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+import semidamp as sd
+
+CASE = {"activity": {"kind": "harmonic", "order": 3, "amplitude": 0.25, "phase_deg": 36.0}}
+
+
+def main() -> None:
+    case = sd.load_case(CASE)
+    model = case.model()
+    x0 = np.atleast_1d(sd.solve(case).solution.periodic_state)
+    scale = float(model.state_scale()[0])
+
+    def f(psi, x):
+        return model.rhs(psi, np.atleast_1d(x))
+
+    def slope(psi, x):
+        return abs(float(model.jacobian(psi, np.atleast_1d(x))[0, 0]))
+
+    run = solve_ivp(f, (0.0, 2 * math.pi), x0, method="DOP853", rtol=1e-4, atol=1e-4 * scale)
+    steps = np.diff(run.t)
+    large = np.degrees(steps) >= 1.0
+    stiff = np.array([slope(t, run.y[:, k]) * h for k, (t, h) in enumerate(zip(run.t[:-1], steps, strict=True))])
+    print(f"1. DOP853 rtol 1e-4, one period: {steps.size} steps, {run.nfev} evaluations; "
+          f"{np.sum(~large)} steps shorter than 1 deg (covering {np.degrees(steps[~large]).sum():.1f} deg)")
+    print(f"   h |df/d dp| of the {np.sum(large)} steps of 1 deg or more: median {np.median(stiff[large]):.1f}, "
+          f"range {stiff[large].min():.1f}-{stiff[large].max():.1f}")
+
+    def crossing(t, x):
+        return x[0]
+
+    crossing.terminal = True
+    reference = solve_ivp(f, (0.0, 2 * math.pi), x0, method="DOP853", rtol=1e-13, atol=1e-13 * scale,
+                          events=crossing, dense_output=True)
+    psi_c = float(reference.t_events[0][0])
+    print(f"2. dp crosses zero at {math.degrees(psi_c):.7f} deg; the velocity's zero is at 90 deg")
+
+    print("3. the approach from |dp| = 0.3 of the scale to the crossing:")
+    start = solve_ivp(f, (0.0, psi_c), x0, method="DOP853", rtol=1e-13, atol=1e-13 * scale,
+                      events=lambda t, x: abs(x[0]) - 0.3 * scale, dense_output=True)
+    psi_a = float(start.t_events[0][-1]) if start.t_events[0].size else 0.0
+    dp_a = float(reference.sol(psi_a)[0])
+    side, w_a = math.copysign(1.0, dp_a), math.sqrt(abs(dp_a))
+    for rtol in (1e-4, 1e-6, 1e-8):
+        in_w = solve_ivp(lambda w, y: [2 * side * w / f(y[0], [side * w * w])[0]], (w_a, 0.0), [psi_a],
+                         method="DOP853", rtol=rtol, atol=rtol * 1e-2)
+        in_psi = solve_ivp(f, (psi_a, psi_c), [dp_a], method="DOP853", rtol=rtol, atol=rtol * scale)
+        print(f"   rtol {rtol:.0e}: in w {in_w.nfev} evaluations, crossing off by {in_w.y[0, -1] - psi_c:.1e} rad; "
+              f"in psi {in_psi.nfev} evaluations, dp at the crossing {in_psi.y[0, -1] / scale:.1e} of the scale")
+
+    for rtol in (1e-4, 1e-6):
+        radau = solve_ivp(f, (0.0, 2 * math.pi), x0, method="Radau", rtol=rtol, atol=rtol * scale,
+                          jac=lambda t, x: model.jacobian(t, np.atleast_1d(x)))
+        h = np.degrees(np.diff(radau.t))
+        print(f"4. Radau rtol {rtol:.0e}: {h.size} steps, {radau.nfev} evaluations, {radau.nlu} LU; "
+              f"median step {np.median(h[h >= 1.0]):.2f} deg away from the reversals, {np.sum(h < 1.0)} below 1 deg")
+
+
+if __name__ == "__main__":
+    main()
