@@ -17,11 +17,11 @@ import numpy as np
 from semidamp.studies import sweep
 
 
-def study(n: int) -> dict:
+def study(n: int, chunk: int = 64) -> dict:
     return {"activity": {"kind": "harmonic", "order": 3, "amplitude": 0.25},
             "solver": {"rtol": 1e-6, "tolerance": 1e-6},
             "sweep": {"activity.phase_deg": {"start": 0, "stop": 360 * (n - 1) / n, "num": n},
-                      "activity.amplitude": {"start": 0.02, "stop": 0.5, "num": n}, "chunk": 64}}
+                      "activity.amplitude": {"start": 0.02, "stop": 0.5, "num": n}, "chunk": chunk}}
 
 
 def main() -> None:
@@ -39,7 +39,8 @@ def main() -> None:
 
         with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
                 Client(cluster) as client:
-            sweep(study(4), executor=client)  # workers load the kernels once
+            # every worker loads the kernels once: chunks of 2 points make a task for each
+            sweep(study(4, chunk=2), executor=client)
             start = time.perf_counter()
             remote = sweep(spec, Path(folder) / "cluster.nc", executor=client)
             cluster_s = time.perf_counter() - start
