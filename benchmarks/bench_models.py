@@ -8,7 +8,9 @@ models, all on the Table 1 schedule at Table 2 values:
 3. + a pair of dynamic relief poppets (Fig. 14's: 4 g, 260 Hz), once with the damping
    ratio 0.7 of Fig. 14, at which the poppets buzz against the chambers (about 130 lift-offs
    and seatings a cycle), and once well damped (4), at which they lift and seat once;
-4. + a second-order valve actuator (50 Hz, damping ratio 0.7).
+4. + a second-order valve actuator (50 Hz, damping ratio 0.7);
+5. the single-state and the two-chamber damper on the lag hinge of the reference blade
+   (``[rotor]``: the blade moves the damper; two more states).
 
 For each model a reference is computed by an independent integrator (SciPy's DOP853,
 marched to its periodic state at rtol 1e-10); then semidamp's compiled shooting at a ladder
@@ -44,6 +46,10 @@ def ladder() -> dict[str, dict]:
         relief = dict(TWO, relief=dict(POPPETS, damping_ratio=zeta))
         out[f"+ relief poppets, zeta {zeta:g} ({label})"] = relief
         out[f"+ relief ({label}) + 2nd-order actuator"] = dict(relief, actuator=ACTUATOR)
+    # the damper on the lag hinge of the reference blade (MODEL.md section 9): moved by the
+    # blade, whose lag angle and rate are two more states
+    out["rotor: blade + single-state damper"] = {"activity": TABLE1, "rotor": {}}
+    out["rotor: blade + two-chamber, 1 % air"] = dict(TWO, rotor={})
     return out
 
 
@@ -97,9 +103,16 @@ def main() -> None:
     rows = []
     for name, mapping in cases.items():
         model = sd.load_case(mapping).model()
-        print(f"{name}: reference (SciPy DOP853 marching, rtol 1e-10) ...", flush=True)
-        reference = TimeMarching(rtol=1e-10, tolerance=1e-10, integrator="DOP853").solve(model).summary(8)
-        peer, _ = timed(lambda m=model: TimeMarching(rtol=1e-8, tolerance=1e-8, integrator="DOP853").solve(m), 1)
+        # a blade's lightly damped lag mode does not settle to 1e-10 from cycle to cycle within
+        # the 200 marched periods: the rotor's reference is periodic to 1e-8 of the state scale,
+        # a hundredth of the accuracy asked of the solutions
+        settled = 1e-8 if "rotor" in mapping else 1e-10
+        print(f"{name}: reference (SciPy DOP853 marching, rtol 1e-10, periodic to {settled:g}) ...", flush=True)
+        reference = TimeMarching(rtol=1e-10, tolerance=settled, integrator="DOP853").solve(model).summary(8)
+        try:
+            peer, _ = timed(lambda m=model: TimeMarching(rtol=1e-8, tolerance=1e-8, integrator="DOP853").solve(m), 1)
+        except sd.ConvergenceError:  # not periodic within its 200 periods
+            peer = float("nan")
         picks = {integrator: at_the_same_accuracy(model, reference, integrator, tolerances, repeats)
                  for integrator in ("auto", "DOP853", "Radau")}
         rows.append((name, model.compiled().n_states, picks, peer))
