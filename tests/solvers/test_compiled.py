@@ -161,3 +161,21 @@ def test_a_single_state_s_relaxation_is_its_stiffness():
     chambers' mid volumes, the NumPy model's over the stroke."""
     model = sd.load_case(None).model()
     assert model.relaxation() == pytest.approx(model.stiffness(), rel=0.05)
+
+
+def test_a_solve_builds_its_summary_once(monkeypatch):
+    """The solve's own checks and its caller share one summary: the report's rtol is set only
+    when it differs, since a new report drops the summary kept for the old one."""
+    from semidamp.analysis import SignalSummary
+
+    calls = []
+    original = SignalSummary.from_quadratures.__func__
+
+    def counted(cls, *args, **kwargs):
+        calls.append(1)
+        return original(cls, *args, **kwargs)
+
+    monkeypatch.setattr(SignalSummary, "from_quadratures", classmethod(counted))
+    solution = CompiledShooting(rtol=1e-8, tolerance=1e-8).solve(sd.load_case(None).model())
+    solution.summary(8)
+    assert len(calls) == 1
