@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from semidamp.analysis import Analysis, Summary
-from semidamp.cases import Case, load_case
+from semidamp.cases import Case, CaseFamily, load_case
 from semidamp.errors import ConvergenceError, InputError
 from semidamp.solution import PeriodicSolution
 from semidamp.solvers import AbstractPeriodicSolver
@@ -146,6 +146,25 @@ def _as_case(case: CaseLike) -> Case:
     return case if isinstance(case, Case) else load_case(case)
 
 
+class _Families:
+    """Cases of mappings, built as members of one :class:`~semidamp.cases.CaseFamily` per
+    structure (tables and their keys): each structure is validated and built once, each
+    case checks and builds only what differs from the first of its structure."""
+
+    def __init__(self) -> None:
+        self.families: dict[tuple, CaseFamily] = {}
+
+    def case(self, item: CaseLike) -> Case:
+        if not isinstance(item, Mapping) or not all(isinstance(t, Mapping) for t in item.values()):
+            return _as_case(item)
+        structure = tuple(sorted((table, tuple(sorted(content))) for table, content in item.items()))
+        family = self.families.get(structure)
+        if family is None:
+            family = self.families[structure] = CaseFamily(item)
+            return family.base
+        return family.member(item)
+
+
 def solve(case: CaseLike = None, solver: AbstractPeriodicSolver | None = None) -> Result:
     """Solve one case for its periodic steady state.
 
@@ -220,9 +239,11 @@ def solve_many(
     harmonics: list[int] = []  # kept instead of the cases: 10^5 cases would not fit in memory
     bar = progress_bar(len(cases), progress)
 
+    families = _Families()
+
     def items():
         for item in cases:  # built as the batch goes: a bad case raises here, before it is solved
-            case = _as_case(item)
+            case = families.case(item)
             harmonics.append(case.harmonics)
             if not summaries_only:
                 outcomes[len(harmonics) - 1] = case

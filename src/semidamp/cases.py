@@ -703,8 +703,36 @@ def load_case(source: str | Path | Mapping[str, Any] | None = None, name: str | 
         name = name or path.stem
     else:
         mapping = source
-    spec = validate_mapping(mapping)
-    fluid = build_fluid(spec)
+    return _build_case(validate_mapping(mapping), base_dir, name)
+
+
+#: The tables each part of a case is built from: a :class:`CaseFamily` member rebuilds a part
+#: only when one of them changed, and shares the others with the family's base case.
+PART_TABLES: dict[str, frozenset[str]] = {
+    "fluid": frozenset({"fluid"}),
+    "geometry": frozenset({"damper"}),
+    "restrictor": frozenset({"valve", "relief", "fluid"}),
+    "activity": frozenset({"activity"}),
+    "valve": frozenset({"valve", "relief", "fluid", "activity"}),
+    "excitation": frozenset({"excitation"}),
+    "solver": frozenset({"solver"}),
+    "actuator": frozenset({"actuator"}),
+    "relief": frozenset({"relief", "fluid"}),
+    "replenishment": frozenset({"replenishment", "fluid"}),
+    "friction": frozenset({"friction"}),
+}
+
+
+def _build_case(spec: dict, base_dir: Path | None, name: str | None, like: Case | None = None,
+                changed: frozenset[str] = frozenset()) -> Case:
+    """The case of a validated ``spec``. With ``like`` (a case of the same spec except the
+    ``changed`` tables, and no rotor) the parts built only from unchanged tables are taken
+    from it; every check that involves a changed table runs again."""
+
+    def reused(part: str) -> bool:
+        return like is not None and not (PART_TABLES[part] & changed)
+
+    fluid = like.fluid if reused("fluid") else build_fluid(spec)
     chambers = _get(spec, "damper", "model")
     if chambers not in DAMPER_MODELS:
         raise InputError(f"damper.model = {chambers!r} is unknown{suggest(str(chambers), DAMPER_MODELS)}; "
@@ -716,28 +744,100 @@ def load_case(source: str | Path | Mapping[str, Any] | None = None, name: str | 
         for key in ("air_fraction", "polytropic_index", "atmospheric_pressure", "min_pressure"):
             if key in spec.get("fluid", {}):
                 raise InputError(f"fluid.{key} needs absolute chamber pressures: set damper.model = 'two-chamber'.")
-    geometry = DamperGeometry(_get(spec, "damper", "piston_area"), _get(spec, "damper", "chamber_volume"),
-                              _get(spec, "damper", "volume_ratio"), _get(spec, "damper", "charge_pressure"),
-                              _get(spec, "damper", "leakage"))
-    restrictor = build_restrictor(spec, fluid)
-    activity = build_activity(spec)
-    parameter = spec.get("activity", {}).get("parameter", "")
-    valve = ActiveValve(restrictor, activity, parameter)
+    if reused("geometry"):
+        geometry = like.geometry
+    else:
+        geometry = DamperGeometry(_get(spec, "damper", "piston_area"), _get(spec, "damper", "chamber_volume"),
+                                  _get(spec, "damper", "volume_ratio"), _get(spec, "damper", "charge_pressure"),
+                                  _get(spec, "damper", "leakage"))
+    if reused("valve"):
+        valve = like.valve
+    else:
+        restrictor = like.valve.restrictor if reused("restrictor") else build_restrictor(spec, fluid)
+        activity = like.valve.activity if reused("activity") else build_activity(spec)
+        parameter = spec.get("activity", {}).get("parameter", "")
+        valve = ActiveValve(restrictor, activity, parameter)
     rotor = build_rotor(spec)
-    excitation = build_excitation(spec, base_dir)
+    excitation = like.excitation if reused("excitation") else build_excitation(spec, base_dir)
     harmonics = _get(spec, "output", "harmonics")
     points = _get(spec, "output", "points")
     if harmonics < 0:
         raise InputError(f"output.harmonics = {harmonics} must be >= 0.")
     if points < 3:
         raise InputError(f"output.points = {points} must be >= 3.")
-    case = Case(geometry, fluid, valve, excitation, build_solver(spec), harmonics, points, spec, name or "case",
-                chambers, build_actuator(spec), build_dynamic_relief(spec, fluid), build_replenishment(spec, fluid),
-                build_friction(spec), rotor)
+    case = Case(geometry, fluid, valve, excitation, like.solver if reused("solver") else build_solver(spec),
+                harmonics, points, spec, name or "case", chambers,
+                like.actuator if reused("actuator") else build_actuator(spec),
+                like.relief if reused("relief") else build_dynamic_relief(spec, fluid),
+                like.replenishment if reused("replenishment") else build_replenishment(spec, fluid),
+                like.friction if reused("friction") else build_friction(spec), rotor)
     model = case.model()  # checks the stroke against the chambers now, at the boundary
     if rotor is not None:
         case.excitation = model.excitation  # the blade's motion, as first estimated
     return case
+
+
+class CaseFamily:
+    """Cases that differ from one base mapping only in the values of some keys: a sweep's
+    points, an optimiser's or a Monte Carlo's trial cases.
+
+    The base is validated and built once. A member checks only its changed values (type and
+    range, the same errors as :func:`load_case`) and rebuilds only the parts built from the
+    tables they are in; the other parts are the base's own objects. A member equals
+    :func:`load_case` of its whole mapping. A base with a rotor, or a change outside the
+    plain case tables, takes the whole :func:`load_case` path.
+    """
+
+    def __init__(self, base: Mapping[str, Any] | None = None, name: str | None = None,
+                 base_dir: Path | None = None) -> None:
+        self.mapping = copy.deepcopy(dict(base or {}))
+        self.name = name
+        self.base_dir = base_dir
+        self.spec = validate_mapping(self.mapping)
+        self.base = _build_case(self.spec, base_dir, name)
+        self.plain = self.base.rotor is None and not any(t in SUBTABLES or t not in SCHEMA for t in self.spec)
+
+    def case(self, changes: Mapping[str, Any]) -> Case:
+        """The base case with dotted keys changed, e.g. ``{"activity.phase_deg": 90.0}``."""
+        spec = dict(self.spec)  # tables shared with the base until a change copies them
+        changed: set[str] = set()
+        for dotted, value in changes.items():
+            table, _, key = dotted.partition(".")
+            keys = SCHEMA.get(table)
+            if not self.plain or table in SUBTABLES or keys is None or key not in keys:
+                return load_case(self._merged(changes), self.name)
+            _check_value(dotted, value, keys[key])
+            if table not in changed:
+                spec[table] = dict(spec.get(table, {}))
+                changed.add(table)
+            spec[table][key] = copy.deepcopy(value)
+        return _build_case(spec, self.base_dir, self.name, self.base, frozenset(changed))
+
+    def member(self, mapping: Mapping[str, Any]) -> Case:
+        """The case of a whole ``mapping``: a member when it has the base's tables and keys
+        (values may differ; keys may be added), else :func:`load_case` of it."""
+        if (not self.plain or not isinstance(mapping, Mapping)
+                or any(t not in SCHEMA or t in SUBTABLES or t.startswith("rotor") for t in mapping)):
+            return load_case(mapping, self.name)
+        changes: dict[str, Any] = {}
+        for table, content in mapping.items():
+            if not isinstance(content, Mapping):
+                return load_case(mapping, self.name)
+            base = self.mapping.get(table, {})
+            if set(base) - set(content):  # a key of the base left out: its default applies
+                return load_case(mapping, self.name)
+            changes.update({f"{table}.{key}": value for key, value in content.items()
+                            if key not in base or base[key] != value or type(base[key]) is not type(value)})
+        if set(self.mapping) - set(mapping):
+            return load_case(mapping, self.name)
+        return self.case(changes)
+
+    def _merged(self, changes: Mapping[str, Any]) -> dict:
+        mapping = copy.deepcopy(self.mapping)
+        for dotted, value in changes.items():
+            table, _, key = dotted.partition(".")
+            mapping.setdefault(table, {})[key] = value
+        return mapping
 
 
 def build_rotor(spec) -> Rotor | None:

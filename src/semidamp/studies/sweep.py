@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from semidamp.api import progress_bar
-from semidamp.cases import SCHEMA, load_case, read_source, read_toml
+from semidamp.cases import SCHEMA, CaseFamily, load_case, read_source, read_toml
 from semidamp.errors import ConvergenceError, InputError, suggest
 
 MODES = ("product", "zip")
@@ -136,8 +136,9 @@ def _solve_points(study: Study, indices: Sequence[int], orders: int, solver, wor
                   on_row=None) -> list:
     """(scalars, cos, sin, message) of each point; a failure gives NaNs and its reason. The
     points' cases are solved as one batch (:mod:`semidamp.solvers.batch`): in blocks of one
-    compiled call, as each would be solved on its own, built as the batch goes. ``on_row(k,
-    row)`` is told of each row as it is ready."""
+    compiled call, as each would be solved on its own, built as the batch goes (members of
+    one :class:`~semidamp.cases.CaseFamily`). ``on_row(k, row)`` is told of each row as it
+    is ready."""
     from semidamp.solvers.batch import solve_batch
 
     rows: list = [None] * len(indices)
@@ -148,10 +149,12 @@ def _solve_points(study: Study, indices: Sequence[int], orders: int, solver, wor
         if on_row is not None:
             on_row(k, row)
 
+    family = CaseFamily(study.base)  # validated and built once; each point checks and builds what it changes
+
     def items():
         for k, index in enumerate(indices):
             try:
-                case = load_case(study.mapping(index))
+                case = family.case(study.point(index))
             except InputError as exc:
                 ready(k, _failed(orders, exc))
                 continue
