@@ -35,7 +35,21 @@ SCALE_AZIMUTHS = np.linspace(0.0, 2.0 * np.pi, 721)
 SLOPE_AZIMUTHS = np.linspace(0.0, 2.0 * np.pi, 73)
 SCALE_AZIMUTHS.flags.writeable = False
 SLOPE_AZIMUTHS.flags.writeable = False
+
 NO_INVARIANTS = Kernels(dk.rhs, dk.signals, dk.jacobian, dk.switches, dk.transition, None, dk.rhs_signals)
+#: The friction of a damper without [friction]: none.
+NO_FRICTION = Friction()
+
+
+def motion_numbers(excitation) -> tuple[float, float, np.ndarray]:
+    """(max |dy_P/dpsi| in m/rad, max |y_P| in m, kinks) of a motion: kept on it, so cases
+    that share it (a sweep over the valve) compute them once."""
+
+    def compute():
+        rate = float(np.max(np.abs(excitation.rate(SCALE_AZIMUTHS))))
+        return rate, max(abs(v) for v in excitation.stroke()), np.asarray(excitation.kinks(), dtype=float)
+
+    return packing.memo(excitation, "motion", compute)
 
 
 def quasi_static_drop(valve: ActiveValve, geometry: DamperGeometry, excitation, psi) -> np.ndarray:
@@ -109,6 +123,7 @@ class HydraulicDamper(KernelModel, AbstractDamperModel):
         two = self.chambers == "two-chamber"
         omega = self.excitation.angular_frequency
         psi = SCALE_AZIMUTHS
+        max_rate, max_stroke, motion_kinks = motion_numbers(self.excitation)
         if self.pressure_scale is not None:
             dp_scale = float(self.pressure_scale)
             drop_0 = float(quasi_static_drop(valve, g, self.excitation, 0.0))
@@ -144,7 +159,7 @@ class HydraulicDamper(KernelModel, AbstractDamperModel):
             header[dk.H_CV_K] = self.replenishment.flow_constant
             header[dk.H_CV_SPAN] = self.replenishment.opening_span
             header[dk.H_V_UP] = self._specific_volume(self.replenishment.pressure)
-        fr = self.friction or Friction()
+        fr = self.friction or NO_FRICTION
         header[dk.H_FR_COUL], header[dk.H_FR_VISC], header[dk.H_FR_VS] = fr.coulomb, fr.viscous, fr.smoothing_velocity
         n_chamber = 2 if two else 1
         names = ["pressure_1", "pressure_2"] if two else ["pressure_difference"]
@@ -206,11 +221,11 @@ class HydraulicDamper(KernelModel, AbstractDamperModel):
         else:
             chambers = [dp0]
         x0 = np.array(chambers + initial + ([0.0] * 4 if self.relief is not None else []), dtype=float)
-        kinks = np.unique(np.concatenate([valve.activity.kinks(), self.excitation.kinks()]))
+        kinks = np.unique(np.concatenate([valve.activity.kinks(), motion_kinks]))
         kinks = kinks[(kinks > 0.0) & (kinks < 2.0 * np.pi)]
         force = g.piston_area * pscale
-        stroke = max(abs(v) for v in self.excitation.stroke()) or 1.0
-        rate = float(np.max(np.abs(self.excitation.rate(psi)))) or 1.0
+        stroke = max_stroke or 1.0
+        rate = max_rate or 1.0
         signal_scale = np.ones(dk.N_SIGNALS)
         signal_scale[[dk.S_FORCE, dk.S_FRICTION]] = force
         signal_scale[dk.S_DISPLACEMENT] = stroke

@@ -44,8 +44,26 @@ class NotCompilable(InputError):
     """A model uses a construct the compiled kernels do not cover."""
 
 
+def memo(owner, key, compute):
+    """``compute()``, kept on ``owner`` (an immutable part: a restrictor, a motion) under
+    ``key``: a part that many cases share (the members of a
+    :class:`~semidamp.cases.CaseFamily`) is packed once. Callers must not modify the value."""
+    cache = owner.__dict__.get("_packed")
+    if cache is None:
+        cache = {}
+        object.__setattr__(owner, "_packed", cache)
+    value = cache.get(key)
+    if value is None:
+        value = cache[key] = compute()
+    return value
+
+
 def excitation(motion) -> np.ndarray:
     """[0, mean, n, c.., s..] for a Fourier motion, [1, n, psi_0, breaks, c3, c2, c1, c0] for a spline."""
+    return memo(motion, "excitation", lambda: _excitation(motion))
+
+
+def _excitation(motion) -> np.ndarray:
     if isinstance(motion, HarmonicMotion):
         return np.array([0.0, 0.0, 1.0, 0.0, motion.amplitude])
     if isinstance(motion, MultiharmonicMotion):
@@ -99,6 +117,10 @@ def network(restrictor, parameter: str) -> np.ndarray:
     """[n_branches, n_elements, n_terms, starts, elements, terms]: parallel branches of
     elements in series. The active parameter's own reference is folded into every
     coefficient, so one scale (active value / reference) drives them all."""
+    return memo(restrictor, ("network", parameter), lambda: _network(restrictor, parameter))
+
+
+def _network(restrictor, parameter: str) -> np.ndarray:
     reference = float(restrictor.parameter(parameter))
     rows: list[list[float]] = []
     terms: list[float] = []
