@@ -98,11 +98,16 @@ def _run_block(block: _Block, threads: int) -> list[CompiledOutcome]:
     with _LOOP_LOCK:
         previous = nb.get_num_threads()
         nb.set_num_threads(max(1, min(threads, nb.config.NUMBA_NUM_THREADS)))
+        # dynamic scheduling, one chunk of CHUNK rows at a time: with the default static split
+        # a thread slowed down (the Python thread packing the next block shares its core) holds
+        # up the whole block while the other has finished its half
+        previous_chunk = nb.set_parallel_chunksize(1)
         try:
-            pr.solve_batch(first.kernels, np.ascontiguousarray(P), X0, MODE0, KINKS, n_kinks, pi, pf, XSCALE, harm,
-                           integ, ext, SIG, np.array(first.switch_kinds, dtype=np.int64), SW, INV, X_OUT,
+            pr.solve_batch(first.kernels, np.ascontiguousarray(P), X0, MODE0, KINKS, n_kinks, pi, pf, XSCALE,
+                           harm, integ, ext, SIG, np.array(first.switch_kinds, dtype=np.int64), SW, INV, X_OUT,
                            MODE_OUT, MONODROMY, QUAD, EXTREMES, OUT, COUNTERS, CHUNK, stiff=compiled.stiff(first))
         finally:
+            nb.set_parallel_chunksize(previous_chunk)
             nb.set_num_threads(previous)
     return [CompiledOutcome(X_OUT[r].copy(), MODE_OUT[r].copy(), MONODROMY[r].copy(), QUAD[r].copy(),
                             EXTREMES[r].copy(), OUT[r].copy(), COUNTERS[r].copy()) for r in range(rows)]
