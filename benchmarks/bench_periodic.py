@@ -305,10 +305,10 @@ def main() -> None:
     print("| --- | ---: | ---: | ---: | ---: | ---: |")
     throughput = {}
     for label, batch in (("paper cases", cases), (f"{int(len(grid) ** 0.5)}^2 amplitude-phase grid", grid)):
-        prepared = [sd.load_case(c) for c in batch]
+        # the mappings themselves: every run builds, checks and packs its cases inside the timing
         for workers in (1, os.cpu_count() or 1):
-            seconds, summary = timed(lambda p=prepared, w=workers: sd.solve_many(p, solver, workers=w,
-                                                                                summaries_only=True), 1)
+            seconds, summary = timed(lambda p=batch, w=workers: sd.solve_many(p, solver, workers=w,
+                                                                             summaries_only=True), 1)
             rate = len(batch) / seconds
             throughput[(label, workers)] = rate
             print(f"| {label} | {len(batch)} | {workers} | {seconds:.2f} | {rate:.0f} | {rate * baseline:.0f}x |")
@@ -325,12 +325,14 @@ def main() -> None:
           f"peak RSS of this run {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB")
 
     print("\n## Growth with the number of cases (all cores)\n")
-    print("| cases | s | solutions / s |")
-    print("| ---: | ---: | ---: |")
-    for n in (64, 256, 1024, len(grid)) if not args.quick else (16, 64, len(grid)):
-        prepared = [sd.load_case(c) for c in grid[:n]]
-        seconds, _ = timed(lambda p=prepared: sd.solve_many(p, solver, summaries_only=True), 1)
-        print(f"| {n} | {seconds:.3f} | {n / seconds:.0f} |")
+    print("| cases | s | solutions / s | peak RSS, MiB |")
+    print("| ---: | ---: | ---: | ---: |")
+    large = grid_cases(317)[:100_000]  # the same amplitude-phase square, finer
+    for n in (64, 256, 1024, len(grid), 10_000, 100_000) if not args.quick else (16, 64, len(grid)):
+        batch = grid[:n] if n <= len(grid) else large[:n]
+        seconds, _ = timed(lambda p=batch: sd.solve_many(p, solver, summaries_only=True), 1)
+        rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+        print(f"| {n} | {seconds:.3f} | {n / seconds:.0f} | {rss:.0f} |", flush=True)
 
     print("\n## The command line, as a fresh process\n")
     warm = statistics.median(cli_time(None) for _ in range(3))

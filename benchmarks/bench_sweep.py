@@ -27,6 +27,7 @@ def study(n: int, chunk: int = 64) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--points", type=int, default=32, help="points per axis")
+    parser.add_argument("--large", type=int, default=317, help="points per axis of the large local sweep (0: none)")
     args = parser.parse_args()
     spec = study(args.points)
     size = args.points**2
@@ -44,11 +45,20 @@ def main() -> None:
             start = time.perf_counter()
             remote = sweep(spec, Path(folder) / "cluster.nc", executor=client)
             cluster_s = time.perf_counter() - start
+        if args.large:
+            start = time.perf_counter()
+            big = sweep(study(args.large), Path(folder) / "large.nc")
+            large_s = time.perf_counter() - start
+            failed = int((big["message"] != "ok").sum())
     same = all(np.array_equal(local[v].values, remote[v].values) for v in ("force_cos", "force_sin", "peak_force"))
     print("| run | points | s | points / s |")
     print("| --- | ---: | ---: | ---: |")
     print(f"| local threads (all cores), checkpointed | {size} | {local_s:.2f} | {size / local_s:.0f} |")
     print(f"| Dask LocalCluster, 2 workers, checkpointed | {size} | {cluster_s:.2f} | {size / cluster_s:.0f} |")
+    if args.large:
+        n = args.large**2
+        print(f"| local threads, to NetCDF, {args.large} x {args.large} | {n} | {large_s:.2f} | {n / large_s:.0f} |")
+        print(f"\nlarge sweep: {failed} failed points; target for 1e5 points: well under 60 s")
     print(f"\ncluster / local throughput: {local_s / cluster_s:.2f}; identical results: {same}")
 
 
