@@ -2,7 +2,9 @@
 
 Run as ``python benchmarks/bench_sweep.py`` (``--points N`` for the size of the 3R
 amplitude-phase grid, default 32 x 32). Prints points per second and the ratio of the
-cluster run to the local one; both results are compared point by point.
+cluster run to the local one; both results are compared point by point. Then a local sweep of
+``--large`` x ``--large`` points (default 317 x 317, about 1e5) to NetCDF, with the accuracy of
+sampled points against a reference.
 """
 
 from __future__ import annotations
@@ -17,11 +19,31 @@ import numpy as np
 from semidamp.studies import sweep
 
 
-def study(n: int, chunk: int = 64) -> dict:
+def study(n: int, chunk: int = 64, rtol: float = 1e-6) -> dict:
     return {"activity": {"kind": "harmonic", "order": 3, "amplitude": 0.25},
-            "solver": {"rtol": 1e-6, "tolerance": 1e-6},
+            "solver": {"rtol": rtol, "tolerance": rtol},
             "sweep": {"activity.phase_deg": {"start": 0, "stop": 360 * (n - 1) / n, "num": n},
                       "activity.amplitude": {"start": 0.02, "stop": 0.5, "num": n}, "chunk": chunk}}
+
+
+def large_accuracy(dataset, n: int) -> float:
+    """The worst harmonic error (of the peak force) of 8 points of the large sweep."""
+    import semidamp as sd
+    from semidamp.solvers import TimeMarching
+
+    spec = study(n)
+    worst = 0.0
+    for flat in np.random.default_rng(2).choice(n * n, 8, replace=False):
+        i, j = np.unravel_index(flat, (n, n))
+        phase = float(dataset["activity.phase_deg"][i])
+        amplitude = float(dataset["activity.amplitude"][j])
+        case = {"activity": dict(spec["activity"], phase_deg=phase, amplitude=amplitude)}
+        ref = TimeMarching(rtol=1e-12, tolerance=1e-12).solve(sd.load_case(case).model()).summary(8)
+        point = dataset.isel({"activity.phase_deg": i, "activity.amplitude": j})
+        error = max(np.max(np.abs(point["force_cos"].values - ref.harmonics.cos)),
+                    np.max(np.abs(point["force_sin"].values - ref.harmonics.sin)))
+        worst = max(worst, error / ref.peak_force)
+    return worst
 
 
 def main() -> None:
@@ -46,10 +68,13 @@ def main() -> None:
             remote = sweep(spec, Path(folder) / "cluster.nc", executor=client)
             cluster_s = time.perf_counter() - start
         if args.large:
+            # at rtol 1e-4, the loosest that keeps the harmonics within 1e-6 of the peak force on
+            # this grid (bench_periodic.py); checked below on sampled points
             start = time.perf_counter()
-            big = sweep(study(args.large), Path(folder) / "large.nc")
+            big = sweep(study(args.large, rtol=1e-4), Path(folder) / "large.nc")
             large_s = time.perf_counter() - start
             failed = int((big["message"] != "ok").sum())
+            worst = large_accuracy(big, args.large)
     same = all(np.array_equal(local[v].values, remote[v].values) for v in ("force_cos", "force_sin", "peak_force"))
     print("| run | points | s | points / s |")
     print("| --- | ---: | ---: | ---: |")
@@ -58,7 +83,8 @@ def main() -> None:
     if args.large:
         n = args.large**2
         print(f"| local threads, to NetCDF, {args.large} x {args.large} | {n} | {large_s:.2f} | {n / large_s:.0f} |")
-        print(f"\nlarge sweep: {failed} failed points; target for 1e5 points: well under 60 s")
+        print(f"\nlarge sweep: {failed} failed points, max harmonic error / peak on 8 sampled points {worst:.1e} "
+              "(against SciPy DOP853 marching at rtol 1e-12); target for 1e5 points: well under 60 s")
     print(f"\ncluster / local throughput: {local_s / cluster_s:.2f}; identical results: {same}")
 
 

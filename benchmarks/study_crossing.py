@@ -11,7 +11,11 @@ NumPy model of Eq. 16 (independent of semidamp's compiled path):
 3. the approach to the crossing integrated in w = sqrt|dp| as the independent variable
    (psi as a function of w, d psi / d w = 2 w / f(psi, +-w^2)), which removes a
    |psi - psi_c|^(3/2) corner if there is one, against the same stretch in psi;
-4. Radau (SciPy's) on the same period: its step sizes.
+4. Radau (SciPy's) on the same period: its step sizes;
+5. the stiffness integral S = closed int |d f / d dp| d psi along the orbit: an explicit method
+   whose stability interval on the negative real axis is beta needs about S / beta steps a
+   period (DOP853: beta about 6, 12 evaluations a step), whatever its order or tolerance;
+   against the attempts DOP853 made in 1.
 """
 
 from __future__ import annotations
@@ -75,6 +79,15 @@ def main() -> None:
         h = np.degrees(np.diff(radau.t))
         print(f"4. Radau rtol {rtol:.0e}: {h.size} steps, {radau.nfev} evaluations, {radau.nlu} LU; "
               f"median step {np.median(h[h >= 1.0]):.2f} deg away from the reversals, {np.sum(h < 1.0)} below 1 deg")
+
+    grid = np.linspace(0.0, 2 * math.pi, 200_001)
+    orbit = solve_ivp(f, (0.0, 2 * math.pi), x0, method="DOP853", rtol=1e-12, atol=1e-12 * scale, t_eval=grid)
+    stiffness = np.array([slope(t, orbit.y[:, k]) for k, t in enumerate(orbit.t)])
+    total = float(np.trapezoid(stiffness, orbit.t))
+    attempts = (run.nfev - 1) / 12
+    print(f"5. stiffness integral over the period: {total:.0f}, {total / 6:.0f} steps' worth at DOP853's stability "
+          f"interval of about 6 ({12 * total / 6:.0f} evaluations); in 1. DOP853 made {attempts:.0f} step attempts "
+          f"({steps.size} accepted)")
 
 
 if __name__ == "__main__":

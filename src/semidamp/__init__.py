@@ -29,6 +29,7 @@ _PUBLIC = {
     "solve": "semidamp.api",
     "solve_many": "semidamp.api",
     "Case": "semidamp.cases",
+    "CaseFamily": "semidamp.cases",
     "load_case": "semidamp.cases",
     "ConvergenceError": "semidamp.errors",
     "InputError": "semidamp.errors",
