@@ -179,3 +179,28 @@ def test_a_solve_builds_its_summary_once(monkeypatch):
     solution = CompiledShooting(rtol=1e-8, tolerance=1e-8).solve(sd.load_case(None).model())
     solution.summary(8)
     assert len(calls) == 1
+
+
+RADAU_CASES = {
+    "3R phase 36 deg": {"activity": {"kind": "harmonic", "order": 3, "amplitude": 0.25, "phase_deg": 36.0}},
+    "Table 1": {"activity": {"kind": "piecewise", "azimuth_deg": [0, 45, 75, 105, 135, 360],
+                             "perturbation": [0, 0, -0.75, -0.75, 0, 0]}},
+    "2R, 0.4": {"activity": {"kind": "harmonic", "order": 2, "amplitude": 0.4, "phase_deg": 150.0}},
+}
+
+
+@pytest.mark.parametrize("rtol", [1e-4, 1e-5])
+@pytest.mark.parametrize("name", list(RADAU_CASES))
+def test_radau_s_quadratures_are_error_controlled_like_dop853_s(name, rtol):
+    """The compiled Radau's harmonics and W_PC are within rtol / 10 of the peak force, as DOP853's
+    are (its stages are of order 3 only, and next to a reversal their error is the quadratures':
+    without the quadratures in its error control, 1.6e-5 of the peak at rtol 1e-4 on the 3R case and
+    up to 4.6e-3 on the paper's cases)."""
+    model = sd.load_case(RADAU_CASES[name]).model()
+    reference = CompiledShooting(rtol=1e-11, tolerance=1e-11).solve(model).summary(8)
+    for integrator in ("Radau", "DOP853"):
+        got = CompiledShooting(rtol=rtol, tolerance=rtol, integrator=integrator).solve(model).summary(8)
+        error = max(np.max(np.abs(got.harmonics.cos - reference.harmonics.cos)),
+                    np.max(np.abs(got.harmonics.sin - reference.harmonics.sin)))
+        assert error <= rtol / 10 * reference.peak_force, integrator
+        assert abs(got.work_per_cycle - reference.work_per_cycle) <= rtol / 10 * abs(reference.work_per_cycle)

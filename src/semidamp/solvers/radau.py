@@ -10,7 +10,8 @@ factorisation of small matrices (loops: N is a handful), keeps the Jacobian whil
 iterations converge fast, and estimates its error with SciPy's embedded formula. Switches
 are located on the collocation polynomial (the dense output) and the step is taken again
 to end on them; quadratures use the stages (weights of the stiffly accurate last row,
-order 5), the variational equation the same Magnus step as the explicit integrator.
+order 5) and are error-controlled with the states, the variational equation the same Magnus
+step as the explicit integrator.
 """
 
 from __future__ import annotations
@@ -55,6 +56,7 @@ from semidamp.solvers.integrator import (
     _settle,
     magnus_step,
     quadrature_integrands,
+    quadrature_tolerances,
     rotate,
 )
 
@@ -74,6 +76,17 @@ RTI = np.array([[4.17871859155190428, 0.32768282076106237, 0.52337644549944951],
 RP = np.array([[13.0 / 3.0 + 7.0 * S6 / 3.0, -23.0 / 3.0 - 22.0 * S6 / 3.0, 10.0 / 3.0 + 5.0 * S6],
                [13.0 / 3.0 - 7.0 * S6 / 3.0, -23.0 / 3.0 + 22.0 * S6 / 3.0, 10.0 / 3.0 - 5.0 * S6],
                [1.0 / 3.0, -8.0 / 3.0, 10.0 / 3.0]])
+#: Radau IIA's Butcher matrix (its last row is RB).
+RA = np.array([[(88.0 - 7.0 * S6) / 360.0, (296.0 - 169.0 * S6) / 1800.0, (-2.0 + 3.0 * S6) / 225.0],
+               [(296.0 + 169.0 * S6) / 1800.0, (88.0 + 7.0 * S6) / 360.0, (-2.0 - 3.0 * S6) / 225.0],
+               [(16.0 - S6) / 36.0, (16.0 + S6) / 36.0, 1.0 / 9.0]])
+#: SciPy's error estimate applied to a quadrature q' = g carried as a state: its stages are
+#: Z_r = h sum_j A_rj g_j, so Z' E / h = sum_j (A' E)_j g_j. (An embedded rule on the stages'
+#: own values, one order below the stages' Radau rule, misses the error: the stages are only
+#: of order 3, and their error is the quadratures' error next to a reversal; measured on the
+#: paper's cases at rtol 1e-4: harmonics up to 5.6e-4 of the peak force off, against 1.5e-6
+#: with this one.)
+QE = RA.T @ RE
 NEWTON_MAXITER = 6
 LANDING_MAXITER = 40
 MIN_FACTOR = 0.2
@@ -290,16 +303,42 @@ def dense_quadrature(signals, psi, c0, s0, x, Q, theta_end, h_part, mode, p, sig
 
 
 @nb.njit(**INNER)
-def stage_quadrature(signals, psi, c0, s0, x, Z, h, mode, p, sig, harm, integ, n_orders, QI, quad, xs, n_quad):
-    """quad += h sum_i b_i q(psi + c_i h, x + Z_i): the stage quadrature (order 5)."""
-    if n_quad == 0:
-        return
+def stage_integrands(signals, psi, c0, s0, x, Z, h, mode, p, sig, harm, integ, n_orders, QI, xs):
+    """QI[r] = the quadrature integrands at stage r, (psi + c_r h, x + Z_r)."""
     for r in range(3):
         for i in range(x.size):
             xs[i] = x[i] + Z[r, i]
         cs, sn = rotate(c0, s0, RC[r] * h)
         signals(psi + RC[r] * h, cs, sn, xs, mode, p, sig)
         quadrature_integrands(sig, cs, sn, harm, integ, n_orders, QI[r])
+
+
+@nb.njit(**INNER)
+def quadrature_error(QE0, QI, h, q_tol, n_quad):
+    """The largest quadrature error of a step, per its share rtol x scale x h / 2 pi of the
+    cycle's tolerance (as the explicit integrator's). It is SciPy's error estimate of the
+    quadratures carried as states, (h / MU_REAL) (g(x + e) + Z' E / h): ``QE0`` holds the
+    integrands g at the start displaced by the states' own error estimate e, which carries
+    that error into the quadratures (the coupling through the signals' slope), QI those at
+    the stages."""
+    worst = 0.0
+    for i in range(n_quad):
+        unit = q_tol[i] * abs(h) / TWO_PI
+        if not unit > 0.0 or unit == math.inf:
+            continue
+        estimate = h / MU_REAL * (QE0[i] + QE[0] * QI[0, i] + QE[1] * QI[1, i] + QE[2] * QI[2, i])
+        worst = max(worst, abs(estimate) / unit)
+    return worst
+
+
+@nb.njit(**INNER)
+def stage_quadrature(signals, psi, c0, s0, x, Z, h, mode, p, sig, harm, integ, n_orders, QI, quad, xs, n_quad, ready):
+    """quad += h sum_i b_i q(psi + c_i h, x + Z_i): the stage quadrature (order 5); ``ready``:
+    QI holds the stages' integrands already."""
+    if n_quad == 0:
+        return
+    if not ready:
+        stage_integrands(signals, psi, c0, s0, x, Z, h, mode, p, sig, harm, integ, n_orders, QI, xs)
     for i in range(n_quad):
         quad[i] += h * (RB[0] * QI[0, i] + RB[1] * QI[1, i] + RB[2] * QI[2, i])
 
@@ -584,9 +623,12 @@ def integrate_radau(rhs, jac, signals, switches, transition, both, p, x, mode, p
                     ext, sig_tol, sw_kind, sw_tol, quad, extremes, phi, grid, grid_x, grid_mode, grid_sig, info,
                     counters):
     """:func:`semidamp.solvers.integrator.integrate` with the Radau IIA method (same arguments
-    and results; the quadratures are not error-controlled, their accuracy follows the states'.
-    The model's ``both`` is not used: the quadratures take the signals at the stages only
-    once the collocation has converged, not at every iteration's evaluation)."""
+    and results). The quadratures are error-controlled like the explicit integrator's: a step
+    whose quadrature error (:func:`quadrature_error`: SciPy's estimate for them as if they were
+    states, the states' own error carried in) is above its share of rtol x scale is taken
+    again shorter. The model's
+    ``both`` is not used: the quadratures take the signals at the stages only once the
+    collocation has converged, not at every iteration's evaluation."""
     _ = both
     n = x.size
     n_sig = sig_tol.size
@@ -625,6 +667,9 @@ def integrate_radau(rhs, jac, signals, switches, transition, both, p, x, mode, p
     rs = np.zeros(N_RS)
     sig = np.zeros(max(n_sig, 1))
     QI = np.zeros((3, max(n_quad, 1)))
+    QE0 = np.zeros(max(n_quad, 1))  # the integrands at the step's start, displaced by the states' error
+    q_tol = np.zeros(max(n_quad, 1))
+    quadrature_tolerances(harm, integ, n_orders, sig_tol, q_tol)
     g_old = np.zeros(max(n_sw, 1))
     g_new = np.zeros(max(n_sw, 1))
     g_a = np.zeros(max(n_sw, 1))
@@ -688,6 +733,34 @@ def integrate_radau(rhs, jac, signals, switches, transition, both, p, x, mode, p
         counters[COUNT_REJECTED] += attempts - 1
         if status != OK:
             break
+        # the quadratures' error: a step above its share is taken again, shorter
+        stages_ready = False
+        if n_quad > 0:
+            while True:
+                for i in range(n):
+                    xs[i] = x[i] + err[i]
+                signals(psi, c0, s0, xs, mode, p, sig)
+                quadrature_integrands(sig, c0, s0, harm, integ, n_orders, QE0)
+                stage_integrands(signals, psi, c0, s0, x, Z, h_taken, mode, p, sig, harm, integ, n_orders, QI, xs)
+                nfev += 4
+                q_error = quadrature_error(QE0, QI, h_taken, q_tol, n_quad)
+                if q_error <= 1.0:
+                    error = max(error, q_error)
+                    stages_ready = True
+                    break
+                counters[COUNT_REJECTED] += 1
+                h_short = h_taken * max(MIN_FACTOR, 0.9 * q_error**-0.25)
+                rs[RS_HAS_LU] = 0.0
+                status, h_taken, error, attempts, evals = radau_step(
+                    rhs, jac, has_jac, psi, c0, s0, x, f, h_short, mode, p, atol, rtol, newton_tol, J, lu_r, piv_r,
+                    lu_c, piv_c, Z, W, dW, F, xs, x_new, f_new, Q, rs, fr, fc, fa, fb, xscale, scale, err, False)
+                steps += attempts
+                nfev += evals
+                counters[COUNT_REJECTED] += attempts - 1
+                if status != OK or steps > ci[CI_MAX_STEPS]:
+                    break
+            if status != OK:
+                break
         if steps > ci[CI_MAX_STEPS]:
             status = TOO_MANY_STEPS
             break
@@ -721,6 +794,7 @@ def integrate_radau(rhs, jac, signals, switches, transition, both, p, x, mode, p
                 if landed:
                     h_try = h_land
                     dense_polynomial(Z, Q_try)
+                    stages_ready = False  # a shorter step: its own stages
                 else:
                     # a Newton solve of the shorter step can fail right at a sqrt corner; the
                     # collocation polynomial of the step taken cannot
@@ -731,6 +805,7 @@ def integrate_radau(rhs, jac, signals, switches, transition, both, p, x, mode, p
                     switches(psi + h_try, cs, sn, x_new, mode, p, g_new)
                     nfev += 1
                     partial = True
+                    stages_ready = False
                 lands = False
         # ------------------------------------------------------------------ accept the step
         if partial:
@@ -739,7 +814,9 @@ def integrate_radau(rhs, jac, signals, switches, transition, both, p, x, mode, p
             nfev += 3
         else:
             stage_quadrature(signals, psi, c0, s0, x, Z, h_try, mode, p, sig, harm, integ, n_orders, QI, quad, xs,
-                             n_quad)
+                             n_quad, stages_ready)
+            if not stages_ready:
+                nfev += 3
         if variational:
             njev += magnus_step(rhs, jac, has_jac, psi, c0, s0, h_try, x, x_new, f, f_new, mode, p, phi, mats[0],
                                 mats[1], mats[2], mats[3], xs, xg, fa, fb, mats[4], mats[5], mats[6], mats[7], xscale)
