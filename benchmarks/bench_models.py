@@ -135,7 +135,8 @@ def crossover(repeats: int) -> None:
     """Which integrator for fast poppets: DOP853 and Radau at the same accuracy as the poppets'
     natural frequency rises (the mass falls as 1/f^2), damped and buzzing. The reference is
     the compiled DOP853 at rtol 1e-11 (periodic to 1e-10), and beside it how far Radau at
-    1e-10 is from it."""
+    1e-8 is from it (its quadratures are error-controlled per unit step: at 1e-10 a buzzing
+    poppet takes it beyond its step budget)."""
     print("\n## Integrator choice against the poppets' natural frequency (two chambers, Table 1)\n")
     print("| poppet frequency, Hz | zeta | stiffness per rad | references' gap / peak | DOP853: rtol, ms | "
           "Radau: rtol, ms | faster |")
@@ -146,7 +147,7 @@ def crossover(repeats: int) -> None:
             mass = POPPETS["mass"] * (base / frequency) ** 2
             model = sd.load_case(dict(TWO, relief=dict(POPPETS, mass=mass, damping_ratio=zeta))).model()
             reference = CompiledShooting(rtol=1e-11, tolerance=1e-10, integrator="DOP853").solve(model).summary(8)
-            check = CompiledShooting(rtol=1e-10, tolerance=1e-10, integrator="Radau").solve(model).summary(8)
+            check = CompiledShooting(rtol=1e-8, tolerance=1e-9, integrator="Radau").solve(model).summary(8)
             picks = {k: at_the_same_accuracy(model, reference, k, (1e-4, 1e-5, 1e-6, 1e-7, 1e-8), repeats)
                      for k in ("DOP853", "Radau")}
             cells = " | ".join(f"{picks[k][0]:.0e}, {picks[k][1] * 1e3:.2f}" for k in ("DOP853", "Radau"))

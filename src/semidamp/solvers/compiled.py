@@ -23,12 +23,12 @@ from semidamp.solvers.base import AbstractPeriodicSolver
 TWO_PI = 2.0 * math.pi
 
 #: Above this stiffness (the model's fastest eigenvalue, per rad of psi) "auto" integrates
-#: with Radau. Below it DOP853 is limited by stability but still cheaper: measured in
+#: with Radau. Below it DOP853 is limited by stability but still as cheap or cheaper: measured in
 #: benchmarks/bench_models.py (its crossover table) at the same accuracy, relief poppets of
-#: 260 Hz (87 per rad) cost 6.2 ms with DOP853 and 7.1 with Radau when damped, 11.6 and 15.5
-#: ms when they buzz; at 1 kHz (346 per rad) about the same with either; at 4 kHz (1400 per
-#: rad) damped poppets cost 42 ms with DOP853 and 14 with Radau. A chamber held by an open
-#: check valve (about 1000 per rad) stays with Radau.
+#: 260 Hz (87 per rad) cost 4.2 ms with either when damped, 11.4 (DOP853) and 25.3 ms (Radau)
+#: when they buzz; at 1 kHz (346 per rad) Radau is cheaper damped (5.7 against 13.1 ms) and
+#: DOP853 buzzing (18.3 against 28.8 ms); at 4 kHz (1400 per rad) Radau either way (4.3 against
+#: 41 ms damped). A chamber held by an open check valve (about 1000 per rad) goes to Radau.
 STIFF_THRESHOLD = 500.0
 
 #: A relaxation rate (per rad, CompiledSystem.relaxation) past which a step failure is explained
