@@ -204,3 +204,24 @@ def test_radau_s_quadratures_are_error_controlled_like_dop853_s(name, rtol):
                     np.max(np.abs(got.harmonics.sin - reference.harmonics.sin)))
         assert error <= rtol / 10 * reference.peak_force, integrator
         assert abs(got.work_per_cycle - reference.work_per_cycle) <= rtol / 10 * abs(reference.work_per_cycle)
+
+
+def test_an_overdamped_poppet_is_as_stiff_as_its_fast_eigenvalue_and_auto_integrates_it_with_radau():
+    """m x'' + c x' + k x: the fastest eigenvalue is omega_n (zeta + sqrt(zeta^2 - 1)) beyond critical
+    damping; at 1 kHz and zeta = 4 that is past the threshold, where Radau is measured cheaper."""
+    import math
+
+    from semidamp.solvers.compiled import STIFF_THRESHOLD
+
+    base = {"activity": {"kind": "piecewise", "azimuth_deg": [0, 45, 75, 105, 135, 360],
+                         "perturbation": [0, 0, -0.75, -0.75, 0, 0]},
+            "damper": {"model": "two-chamber", "charge_pressure": 3e6}, "fluid": {"air_fraction": 0.01}}
+    poppets = {"model": "dynamic", "max_area": 3e-5, "crack_pressure": 3.0e6, "full_open_pressure": 3.6e6,
+               "mass": 0.004 / 16, "seat_diameter": 0.006}
+    for zeta, expected in ((0.7, 1.0), (4.0, 4.0 + math.sqrt(15.0))):
+        case = sd.load_case(dict(base, relief=dict(poppets, damping_ratio=zeta)))
+        model = case.model()
+        per_rad = 2 * math.pi * case.relief.natural_frequency / model.excitation.angular_frequency
+        assert model.compiled().stiffness == pytest.approx(per_rad * expected)
+    assert per_rad < STIFF_THRESHOLD < model.compiled().stiffness
+    assert sd.solve(dict(base, relief=dict(poppets, damping_ratio=4.0))).solution.report.integrator.startswith("Radau")

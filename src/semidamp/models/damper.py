@@ -41,6 +41,13 @@ NO_INVARIANTS = Kernels(dk.rhs, dk.signals, dk.jacobian, dk.switches, dk.transit
 NO_FRICTION = Friction()
 
 
+def overdamping(zeta: float) -> float:
+    """The fastest eigenvalue of m x'' + c x' + k x = 0 per its natural frequency: 1 up to
+    critical damping, zeta + sqrt(zeta^2 - 1) beyond (7.9 at zeta = 4: an overdamped poppet is
+    stiffer than its natural frequency says)."""
+    return zeta + math.sqrt(zeta * zeta - 1.0) if zeta > 1.0 else 1.0
+
+
 def motion_numbers(excitation) -> tuple[float, float, np.ndarray]:
     """(max |dy_P/dpsi| in m/rad, max |y_P| in m, kinks) of a motion: kept on it, so cases
     that share it (a sweep over the valve) compute them once."""
@@ -257,9 +264,11 @@ class HydraulicDamper(KernelModel, AbstractDamperModel):
         self._pscale = pscale
         fast = 0.0
         if self.relief is not None:
-            fast = max(fast, 2.0 * math.pi * self.relief.natural_frequency / omega)
+            fast = max(fast, 2.0 * math.pi * self.relief.natural_frequency / omega
+                       * overdamping(self.relief.damping_ratio))
         if self.actuator is not None:
-            fast = max(fast, self.actuator.omega / omega)
+            zeta = self.actuator.damping_ratio if self.actuator.kind == "second-order" else 0.0
+            fast = max(fast, self.actuator.omega / omega * overdamping(zeta))
         if self.replenishment is not None:
             # a chamber held by an open check valve relaxes at E / V dQ/dp: usually very fast
             r = self.replenishment

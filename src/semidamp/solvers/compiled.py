@@ -23,12 +23,13 @@ from semidamp.solvers.base import AbstractPeriodicSolver
 TWO_PI = 2.0 * math.pi
 
 #: Above this stiffness (the model's fastest eigenvalue, per rad of psi) "auto" integrates
-#: with Radau. Below it DOP853 is limited by stability but still as cheap or cheaper: measured in
-#: benchmarks/bench_models.py (its crossover table) at the same accuracy, relief poppets of
-#: 260 Hz (87 per rad) cost 4.2 ms with either when damped, 11.4 (DOP853) and 25.3 ms (Radau)
-#: when they buzz; at 1 kHz (346 per rad) Radau is cheaper damped (5.7 against 13.1 ms) and
-#: DOP853 buzzing (18.3 against 28.8 ms); at 4 kHz (1400 per rad) Radau either way (4.3 against
-#: 41 ms damped). A chamber held by an open check valve (about 1000 per rad) goes to Radau.
+#: with Radau. Below it DOP853 is limited by stability but still the cheaper: measured in
+#: benchmarks/bench_models.py (its crossover table) at the same accuracy, buzzing relief
+#: poppets (zeta 0.7) of 260 Hz and 1 kHz (87 and 346 per rad) cost 10.7 and 17.9 ms with
+#: DOP853, 24.5 and 28.1 ms with Radau; of 4 kHz (1400 per rad) 7.0 and 3.8 ms. Damped ones
+#: (zeta 4: 682 per rad and more) are cheaper with Radau at every frequency (3.7 against 3.9 ms
+#: at 260 Hz, 3.9 against 12.6 at 1 kHz). A chamber held by an open check valve (about 1000
+#: per rad) goes to Radau.
 STIFF_THRESHOLD = 500.0
 
 #: A relaxation rate (per rad, CompiledSystem.relaxation) past which a step failure is explained
