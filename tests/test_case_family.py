@@ -103,3 +103,12 @@ def test_solve_many_of_mappings_equals_the_cases_solved_one_by_one():
         s = sd.solve(m).summary
         assert got.peak_force[i] == s.peak_force
         np.testing.assert_array_equal(got.harmonics_cos[i], s.harmonics.cos)
+
+
+def test_a_sweep_point_is_the_member_of_its_changes():
+    from semidamp.studies.sweep import load_study
+
+    study = load_study(dict(BASE, sweep={"activity.phase_deg": [0.0, 90.0], "valve.opening": [0.0015, 0.002]}))
+    family = CaseFamily(study.base)
+    for index in range(study.size):
+        assert_same_case(family.case(study.point(index)), load_case(study.mapping(index)))

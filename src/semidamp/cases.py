@@ -664,13 +664,18 @@ class Case:
 
     def with_values(self, changes: Mapping[str, Any]) -> Case:
         """A new case with dotted keys changed, e.g. ``{"activity.phase_deg": 90}``."""
-        mapping = copy.deepcopy(self.mapping)
-        for dotted, value in changes.items():
-            table, _, key = dotted.partition(".")
-            if not key:
-                raise InputError(f"'{dotted}' is not a dotted case key like 'activity.phase_deg'.")
-            mapping.setdefault(table, {})[key] = value
-        return load_case(mapping, name=self.name)
+        return load_case(with_dotted_values(self.mapping, changes), name=self.name)
+
+
+def with_dotted_values(mapping: Mapping[str, Any], changes: Mapping[str, Any]) -> dict:
+    """A deep copy of a case mapping with dotted keys changed (``{"activity.phase_deg": 90}``)."""
+    mapping = copy.deepcopy(dict(mapping))
+    for dotted, value in changes.items():
+        table, _, key = dotted.partition(".")
+        if not key:
+            raise InputError(f"'{dotted}' is not a dotted case key like 'activity.phase_deg'.")
+        mapping.setdefault(table, {})[key] = value
+    return mapping
 
 
 def read_toml(path: Path, what: str) -> dict:
@@ -805,7 +810,7 @@ class CaseFamily:
             table, _, key = dotted.partition(".")
             keys = SCHEMA.get(table)
             if not self.plain or table in SUBTABLES or keys is None or key not in keys:
-                return load_case(self._merged(changes), self.name)
+                return load_case(with_dotted_values(self.mapping, changes), self.name)
             _check_value(dotted, value, keys[key])
             if table not in changed:
                 spec[table] = dict(spec.get(table, {}))
@@ -831,13 +836,6 @@ class CaseFamily:
         if set(self.mapping) - set(mapping):
             return load_case(mapping, self.name)
         return self.case(changes)
-
-    def _merged(self, changes: Mapping[str, Any]) -> dict:
-        mapping = copy.deepcopy(self.mapping)
-        for dotted, value in changes.items():
-            table, _, key = dotted.partition(".")
-            mapping.setdefault(table, {})[key] = value
-        return mapping
 
 
 def build_rotor(spec) -> Rotor | None:

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from semidamp.api import progress_bar
-from semidamp.cases import SCHEMA, CaseFamily, load_case, read_source, read_toml
+from semidamp.cases import SCHEMA, CaseFamily, load_case, read_source, read_toml, with_dotted_values
 from semidamp.errors import ConvergenceError, InputError, suggest
 
 MODES = ("product", "zip")
@@ -66,11 +66,8 @@ class Study:
         return {a.key: a.values[i] for a, i in zip(self.axes, position, strict=True)}
 
     def mapping(self, index: int) -> dict:
-        mapping = json.loads(json.dumps(self.base))
-        for dotted, value in self.point(index).items():
-            table, _, key = dotted.partition(".")
-            mapping.setdefault(table, {})[key] = value
-        return mapping
+        """The whole case mapping of point ``index``."""
+        return with_dotted_values(self.base, self.point(index))
 
     def fingerprint(self) -> str:
         text = json.dumps({"base": self.base, "axes": [(a.key, list(a.values)) for a in self.axes],
