@@ -135,3 +135,23 @@ def test_a_solve_without_the_fused_kernel_gives_the_same_orbit(name):
     np.testing.assert_array_equal(fused.periodic_state, separate.periodic_state)
     np.testing.assert_array_equal(fused.extremes, separate.extremes)
     assert fused.nfev == separate.nfev
+
+
+def test_a_free_poppets_flow_has_no_corner_at_the_seat():
+    """Trial steps overshoot the seat before the landing finds it: the free mode's flow must
+    continue linearly through lift = 0, or each overshoot reads as a huge error."""
+    system, points = states_on_the_orbit(CASES["two chambers, air, poppets, actuator"])
+    i = system.state_names.index("lift_a")
+    psi, x, mode = points[5]
+    d = 1e-3 * system.state_scale[i]
+    rows = {}
+    for lift in (-d, 0.0, d):
+        shifted = x.copy()
+        shifted[i] = shifted[i + 2] = lift
+        f = np.zeros(system.n_states)
+        dk.rhs(psi, math.cos(psi), math.sin(psi), shifted, mode, system.params, f)
+        rows[lift] = f[:2]  # the chamber pressures' rates
+    slope_below = rows[0.0] - rows[-d]
+    slope_above = rows[d] - rows[0.0]
+    assert np.all(np.abs(slope_above) > 0)
+    np.testing.assert_allclose(slope_below, slope_above, rtol=1e-9)

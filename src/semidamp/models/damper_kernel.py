@@ -86,10 +86,15 @@ def opening(psi, c, s, x, p):
 
 @nb.njit(**INNER)
 def _poppet_flow(dp, lift, p):
-    """Flow through a relief poppet lifted by ``lift`` (m) at pressure difference dp."""
-    if lift <= 0.0:
-        return 0.0
-    area = p[H_REL_MAXA] * min(lift / p[H_POP_XMAX], 1.0)
+    """Flow through a relief poppet lifted by ``lift`` (m) at pressure difference dp.
+
+    The area is max_area x lift / x_max without clipping: a seated poppet is at 0 and one at
+    its stop at x_max exactly, and a free one lies between, so clipping changes no valid
+    state. It would put a corner at the seat inside the free mode, and every trial step
+    that overshoots the seat before the landing finds it would see that corner as a huge
+    error (measured on the buzzing poppets of benchmarks/bench_models.py: half the step
+    attempts rejected, in cascades that halve the step towards each seating)."""
+    area = p[H_REL_MAXA] * lift / p[H_POP_XMAX]
     q = p[H_REL_K] * area * math.sqrt(abs(dp))
     return q if dp >= 0.0 else -q
 
@@ -262,8 +267,8 @@ def _flow_derivatives(dp, scale, x, p):
                     dq_a = dq
                 else:
                     dq_b = dq
-            if lift > 0.0 and root > 0.0:
-                slope += p[H_REL_K] * p[H_REL_MAXA] * min(lift / p[H_POP_XMAX], 1.0) / (2.0 * root)
+            if root > 0.0:
+                slope += p[H_REL_K] * p[H_REL_MAXA] * lift / p[H_POP_XMAX] / (2.0 * root)
     delta = 1e-7 * p[H_SCALE]
     if abs(dp) < delta or not math.isfinite(slope):
         slope = (_total_flow(dp + delta, scale, x, p) - _total_flow(dp - delta, scale, x, p)) / (2.0 * delta)
