@@ -363,13 +363,34 @@ def optimize_rotor(problem: RotorProblem | Mapping | str | Path) -> RotorOptimum
         except (InputError, ConvergenceError) as exc:  # a start that shuts the valve or strokes too far
             history.append({"error": str(exc)})
             continue
-        outcome = _finish(problem, res.x, passive, bool(res.success), str(res.message), history)
+        u, message = res.x, str(res.message)
+        if not res.success:
+            # SLSQP stopped early (the iteration limit) returns its last trial point, which
+            # may break a constraint it had met: the best iterate that meets them is reported
+            # instead (measured: the constant aperture at a damping floor crawls towards the
+            # floor for 50 iterations and then returns a point 0.1 % below it)
+            u, message = _best_feasible_iterate(problem, ev, res.x, history, message)
+        outcome = _finish(problem, u, passive, bool(res.success), message, history)
         key = (not outcome.feasible, outcome.violation if not outcome.feasible else outcome.objective)
         if best is None or key < best[0]:
             best = (key, outcome)
     if best is None:
         raise InputError("every start of the rotor optimisation left the valid range (valve shut or stroke too long).")
     return best[1]
+
+
+def _best_feasible_iterate(problem: RotorProblem, ev: _Evaluator, u: np.ndarray, history: list[dict],
+                           message: str) -> tuple[np.ndarray, str]:
+    """``u`` if it meets the constraints, else the iterate of ``history`` that meets them with
+    the lowest objective (``u`` again when none does), and the message saying which."""
+    if violation_of(problem, ev.outputs(u), u) == 0.0:
+        return u, message
+    feasible = [entry for entry in history if "design" in entry
+                and violation_of(problem, ev.outputs(np.asarray(entry["design"])), np.asarray(entry["design"])) == 0.0]
+    if not feasible:
+        return u, message
+    best = min(feasible, key=lambda entry: entry["objective"])
+    return np.asarray(best["design"]), f"{message}; its last point breaks a constraint: the best feasible iterate"
 
 
 def _finish(problem: RotorProblem, u: np.ndarray, passive: float, converged: bool, message: str,
