@@ -6,9 +6,10 @@ problems need:
 
 - **stops**: steps end exactly on given azimuths (kinks of the inputs, 2 pi, output grids);
 - **switches**: after each step the model's switching functions are checked; where one
-  changed sign the crossing is located on the step's dense output, the step is taken
-  again with the length that ends on it (a full step, so its end has the method's
-  accuracy) and, for an EVENT switch, the model's transition is applied there;
+  changed sign the crossing is located on the step's dense output, the step ends there
+  on that dense output (seventh order, like the step's error estimate; the quadratures
+  ride through the same interpolant) and, for an EVENT switch, the model's transition is
+  applied there;
 - **quadratures**: harmonics of some signals and cycle integrals of others are carried
   through the same stages and error-controlled like states, each step adding at most
   rtol x scale x h / 2 pi of error, so they have the method's order without any grid;
@@ -280,6 +281,46 @@ def dense_value(F, x, theta, out):
             else:
                 y *= 1.0 - theta
         out[i] = x[i] + y
+
+
+@nb.njit(**INNER)
+def extended_integrands(signals, psi, c0, s0, x, h, mode, p, K, xs, sig, QI, harm, integ, n_orders):
+    """The quadrature integrands at the dense output's three extra stages (K[13..15] made by
+    :func:`dense_coefficients`), into QI[13..15]."""
+    n = x.size
+    for st in range(N_STAGES + 1, N_EXTENDED):
+        for i in range(n):
+            acc = 0.0
+            for j in range(st):
+                acc += A[st, j] * K[j, i]
+            xs[i] = x[i] + h * acc
+        cs, sn = rotate(c0, s0, C[st] * h)
+        signals(psi + C[st] * h, cs, sn, xs, mode, p, sig)
+        quadrature_integrands(sig, cs, sn, harm, integ, n_orders, QI[st])
+
+
+@nb.njit(**INNER)
+def dense_quadrature(QI, h, theta, n_quad, out):
+    """The quadratures over the first ``theta`` of the step, into ``out``: each carried as a
+    state through DOP853's dense output (its stages' integrands in QI[0..15] in place of
+    the stages' derivatives), so of the same seventh order as the states there."""
+    for i in range(n_quad):
+        dq = 0.0
+        for j in range(N_STAGES):
+            dq += B[j] * QI[j, i]
+        dq *= h
+        rows = (dq, h * QI[0, i] - dq, 2.0 * dq - h * (QI[N_STAGES, i] + QI[0, i]))
+        y = 0.0
+        for r in range(D.shape[0] - 1, -1, -1):  # the rows 3.. of dense_value, from the last
+            acc = 0.0
+            for j in range(N_EXTENDED):
+                acc += D[r, j] * QI[j, i]
+            y += h * acc
+            y *= theta if (D.shape[0] - 1 - r) % 2 == 0 else 1.0 - theta
+        for r in range(2, -1, -1):
+            y += rows[r]
+            y *= theta if (D.shape[0] + 2 - r) % 2 == 0 else 1.0 - theta
+        out[i] = y
 
 
 # ----------------------------------------------------------------------------- variational equation
@@ -571,19 +612,29 @@ def _root_on_dense(switches, F, x, psi, c0, s0, h, mode, p, k, g_start, g_end, t
 
 @nb.njit(**INNER)
 def _land(rhs, signals, both, switches, psi, c0, s0, x, f, h_full, mode, p, K, xs, x_new, sig, QI, harm, integ,
-          n_orders, n_quad, buf, sw_kind, sw_tol, g_old, g_new, F, g_work, counters):
+          n_orders, n_quad, buf, sw_kind, sw_tol, g_old, g_new, F, g_work, x_land, f_land, q_part, counters):
     """After an accepted step from psi over h_full: if a switch changed sign, find the first
-    crossing on the dense output and take the step again with the length that ends just
-    past it (full steps, refined by Illinois until the switch is within its tolerance).
-    ``x_new``, ``K``, ``QI`` and ``g_new`` then describe that step. Returns (switch or -1,
-    step length, evaluations)."""
+    crossing on the dense output and end the step just past it. Returns (switch or -1,
+    step length, evaluations, dense).
+
+    Dense (the usual case): the step ends on its dense output, of seventh order like the
+    step's own error estimate; ``x_land`` and ``f_land`` receive the state and its
+    derivative there, ``q_part`` the quadratures over the part of the step taken (carried
+    through the same dense output), QI[16] the integrands there, ``g_new`` the switches.
+    Measured on the buzzing relief poppets of benchmarks/bench_models.py, whose 130 seatings
+    and lift-offs a cycle each cost a second full step before: 10 % fewer evaluations
+    (15,544 -> 13,991 a solve at rtol 1e-5).
+    Otherwise (the dense output's end misses the switch's tolerance), the step is taken
+    again with the length that ends just past the crossing (full steps, refined by Illinois
+    until the switch is within its tolerance); ``x_new``, ``K``, ``QI`` and ``g_new`` then
+    describe that step."""
     n_sw = sw_kind.size
     found = False
     for k in range(n_sw):
         if _crossed(sw_kind[k], g_old[k], g_new[k]):
             found = True
     if not found:
-        return -1, h_full, 0
+        return -1, h_full, 0, False
     dense_coefficients(rhs, psi, c0, s0, x, x_new, h_full, mode, p, K, xs, F)
     nfev = 3
     event = -1
@@ -595,8 +646,33 @@ def _land(rhs, signals, both, switches, psi, c0, s0, x, f, h_full, mode, p, K, x
             if theta < theta_best:
                 theta_best, event = theta, k
     k = event
-    ha, va, hb, vb = 0.0, g_old[k], h_full, g_new[k]
+    dense_value(F, x, theta_best, x_land)
     h_land = theta_best * h_full
+    psi_land = psi + h_land
+    cs, sn = rotate(c0, s0, h_land)
+    switches(psi_land, cs, sn, x_land, mode, p, g_work)
+    v = g_work[k]
+    if ((v > 0.0) != (g_old[k] > 0.0) or v == 0.0) and abs(v) <= 1e3 * sw_tol[k]:
+        if n_quad == 0 or buf.size == 0:
+            rhs(psi_land, cs, sn, x_land, mode, p, f_land)
+            if n_quad > 0:
+                signals(psi_land, cs, sn, x_land, mode, p, sig)
+        else:
+            both(psi_land, cs, sn, x_land, mode, p, buf)
+            for i in range(x.size):
+                f_land[i] = buf[i]
+            for i in range(buf.size - x.size):
+                sig[i] = buf[x.size + i]
+        nfev += 1
+        if n_quad > 0:
+            quadrature_integrands(sig, cs, sn, harm, integ, n_orders, QI[N_EXTENDED])
+            extended_integrands(signals, psi, c0, s0, x, h_full, mode, p, K, xs, sig, QI, harm, integ, n_orders)
+            nfev += N_EXTENDED - N_STAGES - 1
+            dense_quadrature(QI, h_full, theta_best, n_quad, q_part)
+        for i in range(n_sw):
+            g_new[i] = g_work[i]
+        return event, h_land, nfev, True
+    ha, va, hb, vb = 0.0, g_old[k], h_full, g_new[k]
     side = 0
     for _ in range(30):
         dop853_step(rhs, signals, both, psi, c0, s0, x, f, h_land, mode, p, K, xs, x_new, sig, QI, harm, integ,
@@ -624,7 +700,7 @@ def _land(rhs, signals, both, switches, psi, c0, s0, x, f, h_full, mode, p, K, x
             h_land = 0.5 * (ha + hb)
         if hb - ha <= 1e-15 * (1.0 + abs(psi)):
             h_land = hb
-    return event, h_land, nfev
+    return event, h_land, nfev, False
 
 
 # Extremes: for each extreme signal and sense (0 minimum, 1 maximum) the SLOTS steps with
@@ -637,10 +713,11 @@ SLOTS = 6
 
 
 @nb.njit(**INNER)
-def _keep_step(store, store_mode, row, psi, h, x, K, mode):
+def _keep_step(store, store_mode, row, psi, h, x, K, mode, theta_end):
     n = x.size
     store[row, 0] = psi
     store[row, 1] = h
+    store[row, store.shape[1] - 1] = theta_end  # a step ended on its dense output: the part taken
     for i in range(n):
         store[row, 2 + i] = x[i]
     for st in range(N_STAGES + 1):
@@ -651,10 +728,11 @@ def _keep_step(store, store_mode, row, psi, h, x, K, mode):
 
 
 @nb.njit(**INNER)
-def _track_extremes(signals, psi, c0, s0, x, x_start, psi_start, h, K, mode, p, sig, ext, ext_harm, QI, width,
-                    n_stages, extremes, store, store_mode, slot_value, previous):
-    """Record the new samples, and keep the step just taken where its estimate of an
-    extreme beats the weakest kept one."""
+def _track_extremes(signals, psi, c0, s0, x, x_start, psi_start, h, theta_end, K, mode, p, sig, ext, ext_harm, QI,
+                    width, n_stages, extremes, store, store_mode, slot_value, previous):
+    """Record the new samples, and keep the step just taken (from psi_start over h, of which
+    the first theta_end was taken) where its estimate of an extreme beats the weakest kept
+    one."""
     signals(psi, c0, s0, x, mode, p, sig)
     for e in range(ext.size):
         v = sig[ext[e]]
@@ -676,7 +754,7 @@ def _track_extremes(signals, psi, c0, s0, x, x_start, psi_start, h, K, mode, p, 
                     weakest = r
             if estimate > slot_value[weakest]:
                 slot_value[weakest] = estimate
-                _keep_step(store, store_mode, weakest, psi_start, h, x_start, K, mode)
+                _keep_step(store, store_mode, weakest, psi_start, h, x_start, K, mode, theta_end)
         previous[e] = v
 
 
@@ -701,8 +779,9 @@ def _refine_extremes(rhs, signals, ext, extremes, store, store_mode, slot_value,
                 for st in range(N_STAGES + 1):
                     for i in range(n):
                         K[st, i] = store[r, 2 + n + st * n + i]
-                nfev += refine_extreme(rhs, signals, e, sense, ext[e], store[r, 0], store[r, 1], x0, K,
-                                       store_mode[r], p, extremes, xs, x_end, F, sig, counters)
+                nfev += refine_extreme(rhs, signals, e, sense, ext[e], store[r, 0], store[r, 1],
+                                       store[r, store.shape[1] - 1], x0, K, store_mode[r], p, extremes, xs, x_end,
+                                       F, sig, counters)
     return nfev
 
 
@@ -779,7 +858,7 @@ def integrate(rhs, jac, signals, switches, transition, both, p, x, mode, psi0, s
     f = np.zeros(n)
     F = np.zeros((7, n))
     sig = np.zeros(max(n_sig, 1))
-    QI = np.zeros((N_STAGES + 1, max(n_quad, 1)))
+    QI = np.zeros((N_EXTENDED + 1, max(n_quad, 1)))  # the stages', the dense output's, a landing's
     buf = np.zeros(n + n_sig if ci[CI_BOTH] != 0 else 0)  # for the model's rhs_signals
     q_tol = np.zeros(max(n_quad, 1))
     quadrature_tolerances(harm, integ, n_orders, sig_tol, q_tol)
@@ -797,7 +876,10 @@ def integrate(rhs, jac, signals, switches, transition, both, p, x, mode, psi0, s
     fb = np.zeros(n)
     xg = np.zeros(n)
     n_ext = ext.size
-    store = np.zeros((max(n_ext, 1) * 2 * SLOTS, 2 + n + (N_STAGES + 1) * n))
+    store = np.zeros((max(n_ext, 1) * 2 * SLOTS, 2 + n + (N_STAGES + 1) * n + 1))
+    x_land = np.zeros(n)
+    f_land = np.zeros(n)
+    q_part = np.zeros(max(n_quad, 1))
     store_mode = np.zeros((max(n_ext, 1) * 2 * SLOTS, mode.size), dtype=np.int64)
     slot_value = np.full(max(n_ext, 1) * 2 * SLOTS, -math.inf)
     previous = np.zeros(max(n_ext, 1))
@@ -872,24 +954,32 @@ def integrate(rhs, jac, signals, switches, transition, both, p, x, mode, psi0, s
         err_old = max(err, 1e-4)
         event = -1
         h_full = h_try
+        dense = False
         if n_sw > 0:
             cs, sn = rotate(c0, s0, h_try)
             switches(psi + h_try, cs, sn, x_new, mode, p, g_new)
-            event, h_land, evals = _land(rhs, signals, both, switches, psi, c0, s0, x, f, h_try, mode, p, K, xs,
-                                         x_new, sig, QI, harm, integ, n_orders, n_quad, buf, sw_kind, sw_tol, g_old,
-                                         g_new, F, g_a, counters)
+            event, h_land, evals, dense = _land(rhs, signals, both, switches, psi, c0, s0, x, f, h_try, mode, p, K,
+                                                xs, x_new, sig, QI, harm, integ, n_orders, n_quad, buf, sw_kind,
+                                                sw_tol, g_old, g_new, F, g_a, x_land, f_land, q_part, counters)
             nfev += evals
             if event >= 0:
                 h_try = h_land
                 lands = False
                 h_next = max(h_next, h_try)
-        for i in range(n_quad):
-            acc = 0.0
-            for st in range(N_STAGES):
-                acc += B[st] * QI[st, i]
-            quad[i] += h_try * acc
+        if dense:  # the step ends on its dense output: x_new and f_new are the landing's
+            for i in range(n):
+                x_new[i] = x_land[i]
+            for i in range(n_quad):
+                quad[i] += q_part[i]
+        else:
+            for i in range(n_quad):
+                acc = 0.0
+                for st in range(N_STAGES):
+                    acc += B[st] * QI[st, i]
+                quad[i] += h_try * acc
+        f_new = f_land if dense else K[N_STAGES]
         if variational:
-            njev += magnus_step(rhs, jac, has_jac, psi, c0, s0, h_try, x, x_new, K[0], K[N_STAGES], mode, p, phi,
+            njev += magnus_step(rhs, jac, has_jac, psi, c0, s0, h_try, x, x_new, K[0], f_new, mode, p, phi,
                                 mats[0], mats[1], mats[2], mats[3], xs, xg, fa, fb, mats[4], mats[5], mats[6],
                                 mats[7], xscale)
         psi_start = psi
@@ -897,12 +987,12 @@ def integrate(rhs, jac, signals, switches, transition, both, p, x, mode, psi0, s
         for i in range(n):
             x_start[i] = x[i]
             x[i] = x_new[i]
-            f[i] = K[N_STAGES, i]
+            f[i] = f_new[i]
         c0, s0 = (math.cos(psi), math.sin(psi)) if lands else rotate(c0, s0, h_try)
         if n_ext > 0:
-            _track_extremes(signals, psi, c0, s0, x, x_start, psi_start, h_try, K, mode, p, sig, ext, ext_harm, QI,
-                            2 * (n_orders + 1), N_STAGES + 1 if n_quad > 0 else 0, extremes, store, store_mode,
-                            slot_value, previous)
+            _track_extremes(signals, psi, c0, s0, x, x_start, psi_start, h_full if dense else h_try,
+                            h_try / h_full if dense else 1.0, K, mode, p, sig, ext, ext_harm, QI, 2 * (n_orders + 1),
+                            N_STAGES + 1 if n_quad > 0 else 0, extremes, store, store_mode, slot_value, previous)
         stop_now = False
         if event >= 0:
             status, applied, evals = _event(rhs, switches, transition, event, sw_kind, psi, c0, s0, x, mode, p, f,
@@ -927,8 +1017,9 @@ def integrate(rhs, jac, signals, switches, transition, both, p, x, mode, psi0, s
         # a transition changed them: its integrands there are this step's last stage's
         start_ready = event < 0 or sw_kind[event] != EVENT
         if n_quad > 0 and start_ready:
+            end = N_EXTENDED if dense else N_STAGES  # the row of the integrands at the step's end
             for i in range(n_quad):
-                QI[0, i] = QI[N_STAGES, i]
+                QI[0, i] = QI[end, i]
         for k in range(n_sw):
             g_old[k] = g_new[k]
         g = _record_grid(signals, psi, c0, s0, x, mode, p, sig, grid, g, grid_x, grid_mode, grid_sig)
@@ -955,10 +1046,11 @@ def integrate(rhs, jac, signals, switches, transition, both, p, x, mode, psi0, s
 
 
 @nb.njit(**INNER)
-def refine_extreme(rhs, signals, e, sense, index, psi, h, x0, K, mode, p, extremes, xs, x_end, F, sig, counters):
+def refine_extreme(rhs, signals, e, sense, index, psi, h, theta_end, x0, K, mode, p, extremes, xs, x_end, F, sig,
+                   counters):
     """Golden-section search of signal ``index`` on the dense output of one kept step (its
-    stages in K[0..12]); updates ``extremes[e]`` (sense 0: minimum, 1: maximum).
-    Returns evaluations."""
+    stages in K[0..12]) over the first ``theta_end`` of it; updates ``extremes[e]`` (sense
+    0: minimum, 1: maximum). Returns evaluations."""
     n = x0.size
     for i in range(n):
         acc = 0.0
@@ -969,7 +1061,7 @@ def refine_extreme(rhs, signals, e, sense, index, psi, h, x0, K, mode, p, extrem
     dense_coefficients(rhs, psi, c0, s0, x0, x_end, h, mode, p, K, xs, F)
     sign = 1.0 if sense == 1 else -1.0
     ratio = 0.6180339887498949
-    a, b = 0.0, 1.0
+    a, b = 0.0, theta_end
     t1 = b - ratio * (b - a)
     t2 = a + ratio * (b - a)
     v1 = sign * _signal_at(signals, F, x0, psi, c0, s0, h, t1, mode, p, xs, sig, index)
