@@ -38,3 +38,24 @@ def test_the_dense_quadrature_of_a_whole_step_is_the_steps_own():
     value, _ = _partial_integral(h, 1.0)
     nodes = it.C[: it.N_STAGES]
     assert value == pytest.approx(h * float(np.dot(it.B, np.cos(0.4 + nodes * h))), rel=1e-14)
+
+
+@nb.njit
+def _expm(M, out, w1, w2, w3, w4):
+    it.expm_small(M, out, w1, w2, w3, w4)
+
+
+@pytest.mark.parametrize("norm", [0.01, 0.2, 3.0, 40.0])
+def test_the_small_matrix_exponential_is_scipys(norm):
+    from scipy.linalg import expm
+
+    rng = np.random.default_rng(7)
+    for n in (1, 2, 4, 8):
+        M = rng.standard_normal((n, n))
+        M *= norm / np.abs(M).sum(axis=0).max()
+        out, w1, w2, w3, w4 = (np.zeros((n, n)) for _ in range(5))
+        _expm(np.ascontiguousarray(M), out, w1, w2, w3, w4)
+        reference = expm(M)
+        # Pade [3/3] at norm 1/4 truncates at about 6e-10 (36 / (6! 7!) 4^-7), amplified by
+        # the squarings: far below the fourth-order Magnus step it serves
+        assert np.abs(out - reference).max() <= 1e-8 * max(1.0, np.abs(reference).max()), (n, norm)

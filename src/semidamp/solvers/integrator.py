@@ -359,40 +359,13 @@ def matmul(a, b, out):
 
 
 @nb.njit(**INNER)
-def solve_small(a, b, out):
-    """out = a^-1 b (b a matrix) by Gaussian elimination with partial pivoting; ``a`` and
-    ``b`` are overwritten."""
-    n = a.shape[0]
-    m = b.shape[1]
-    for col in range(n):
-        pivot = col
-        for r in range(col + 1, n):
-            if abs(a[r, col]) > abs(a[pivot, col]):
-                pivot = r
-        if pivot != col:
-            for j in range(n):
-                a[col, j], a[pivot, j] = a[pivot, j], a[col, j]
-            for j in range(m):
-                b[col, j], b[pivot, j] = b[pivot, j], b[col, j]
-        d = a[col, col]
-        for r in range(col + 1, n):
-            factor = a[r, col] / d
-            if factor != 0.0:
-                for j in range(col, n):
-                    a[r, j] -= factor * a[col, j]
-                for j in range(m):
-                    b[r, j] -= factor * b[col, j]
-    for col in range(n - 1, -1, -1):
-        for j in range(m):
-            acc = b[col, j]
-            for k in range(col + 1, n):
-                acc -= a[col, k] * out[k, j]
-            out[col, j] = acc / a[col, col]
-
-
-@nb.njit(**INNER)
 def expm_small(M, out, work1, work2, work3, work4):
-    """exp(M) of a small matrix: scaling to norm <= 1/4, Pade [3/3], squaring."""
+    """exp(M) of a small matrix: scaling to norm <= 1/4, Pade [3/3], squaring.
+
+    The denominator D = I - A/2 + A^2/10 - A^3/120 is within 0.14 of the identity at that
+    norm, so D^-1 N is solved by elimination without pivoting: a pivoting solve compiled
+    for 0.7 s more of a cold start, and a Taylor series (products only) of the same
+    accuracy took twice the time of a solve with eight states."""
     n = M.shape[0]
     norm = 0.0
     for j in range(n):
@@ -409,16 +382,28 @@ def expm_small(M, out, work1, work2, work3, work4):
             work1[i, j] = M[i, j] * scale
     matmul(work1, work1, work2)  # A^2
     matmul(work2, work1, work3)  # A^3
-    # numerator N = I + A/2 + A^2/10 + A^3/120, denominator D = I - A/2 + A^2/10 - A^3/120
+    # numerator N = I + A/2 + A^2/10 + A^3/120 (into out), denominator D (into work4)
     for i in range(n):
         for j in range(n):
             even = 0.1 * work2[i, j]
             odd = 0.5 * work1[i, j] + work3[i, j] / 120.0
             if i == j:
                 even += 1.0
-            work4[i, j] = even + odd
-            work1[i, j] = even - odd
-    solve_small(work1, work4, out)
+            out[i, j] = even + odd
+            work4[i, j] = even - odd
+    # D X = N by Gauss-Jordan elimination, X into out
+    for col in range(n):
+        inv = 1.0 / work4[col, col]
+        for j in range(n):
+            work4[col, j] *= inv
+            out[col, j] *= inv
+        for r in range(n):
+            if r != col:
+                factor = work4[r, col]
+                if factor != 0.0:
+                    for j in range(n):
+                        work4[r, j] -= factor * work4[col, j]
+                        out[r, j] -= factor * out[col, j]
     for _ in range(squarings):
         matmul(out, out, work2)
         for i in range(n):
