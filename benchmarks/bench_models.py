@@ -86,9 +86,14 @@ def at_the_same_accuracy(model, reference, integrator: str, tolerances, repeats:
                 best = (rtol, seconds, error, solution.report)
             elif seconds > 2 * best[1]:
                 break  # tighter only costs more from here
-    if best is None:
-        raise SystemExit(f"{integrator}: no tolerance down to {tolerances[-1]:g} meets the accuracy target")
-    return best
+    return best  # None: no tolerance of the ladder meets the target
+
+
+def cell(pick, tolerances) -> str:
+    """'rtol, ms' of a pick, or why there is none."""
+    if pick is None:
+        return f"none down to {tolerances[-1]:.0e}"
+    return f"{pick[0]:.0e}, {pick[1] * 1e3:.2f}"
 
 
 def main() -> None:
@@ -122,8 +127,10 @@ def main() -> None:
           "events / cycle | DOP853: rtol, ms | Radau: rtol, ms | SciPy marching rtol 1e-8, ms |")
     print("| --- | ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
     for name, n, picks, peer in rows:
+        if picks["auto"] is None:
+            raise SystemExit(f"{name}: no tolerance down to {tolerances[-1]:g} meets the accuracy target")
         rtol, seconds, error, report = picks["auto"]
-        others = " | ".join(f"{picks[k][0]:.0e}, {picks[k][1] * 1e3:.2f}" for k in ("DOP853", "Radau"))
+        others = " | ".join(cell(picks[k], tolerances) for k in ("DOP853", "Radau"))
         print(f"| {name} | {n} | {report.integrator.split()[0]}, {rtol:.0e} | {seconds * 1e3:.2f} | "
               f"{seconds / single:.1f}x | {error:.1e} | {report.events} | {others} | {peer * 1e3:.0f} |")
     print("\ntarget: each model at most 5x the single-state case")
@@ -148,10 +155,12 @@ def crossover(repeats: int) -> None:
             model = sd.load_case(dict(TWO, relief=dict(POPPETS, mass=mass, damping_ratio=zeta))).model()
             reference = CompiledShooting(rtol=1e-11, tolerance=1e-10, integrator="DOP853").solve(model).summary(8)
             check = CompiledShooting(rtol=1e-8, tolerance=1e-9, integrator="Radau").solve(model).summary(8)
-            picks = {k: at_the_same_accuracy(model, reference, k, (1e-4, 1e-5, 1e-6, 1e-7, 1e-8), repeats)
+            ladder_of_tolerances = (1e-4, 1e-5, 1e-6, 1e-7, 1e-8)
+            picks = {k: at_the_same_accuracy(model, reference, k, ladder_of_tolerances, repeats)
                      for k in ("DOP853", "Radau")}
-            cells = " | ".join(f"{picks[k][0]:.0e}, {picks[k][1] * 1e3:.2f}" for k in ("DOP853", "Radau"))
-            faster = min(picks, key=lambda k: picks[k][1])
+            cells = " | ".join(cell(picks[k], ladder_of_tolerances) for k in ("DOP853", "Radau"))
+            met = [k for k in picks if picks[k] is not None]
+            faster = min(met, key=lambda k: picks[k][1]) if met else "neither"
             print(f"| {frequency:.0f} | {zeta:g} | {model.compiled().stiffness:.0f} | "
                   f"{harmonic_error(check, reference):.1e} | {cells} | {faster} |", flush=True)
 
