@@ -76,13 +76,16 @@ class HydraulicDamper(KernelModel, AbstractDamperModel):
     makes the modulus depend on pressure). The valve's activity is the actuator's command
     when there is an ``actuator``; ``relief`` is a dynamic relief pair (a static relief
     valve is part of the valve's restrictor network); ``replenishment`` check valves need
-    two chambers.
+    two chambers. ``pressure_scale`` (Pa) replaces the quasi-static peak as the states'
+    scale, and ``start_drop`` (Pa) is the quasi-static drop at psi = 0 when the caller has
+    sampled it already.
     """
 
     def __init__(self, geometry: DamperGeometry, fluid: Fluid, valve: ActiveValve, excitation: AbstractExcitation,
                  chambers: str = "single-state", actuator: Actuator | None = None,
                  relief: DynamicRelief | None = None, replenishment: Replenishment | None = None,
-                 friction: Friction | None = None, pressure_scale: float | None = None) -> None:
+                 friction: Friction | None = None, pressure_scale: float | None = None,
+                 start_drop: float | None = None) -> None:
         if chambers not in CHAMBER_MODELS:
             raise InputError(f"damper.model = {chambers!r} is unknown; allowed: {', '.join(CHAMBER_MODELS)}.")
         if fluid.incompressible:
@@ -101,6 +104,7 @@ class HydraulicDamper(KernelModel, AbstractDamperModel):
         self.chambers, self.actuator, self.relief = chambers, actuator, relief
         self.replenishment, self.friction = replenishment, friction
         self.pressure_scale = pressure_scale
+        self._start_drop = start_drop  # the quasi-static drop at psi = 0 when the caller has it
         if two and not geometry.charge_pressure > fluid.min_pressure:
             raise InputError(
                 f"damper.charge_pressure = {geometry.charge_pressure:g} Pa must be above fluid.min_pressure = "
@@ -133,7 +137,9 @@ class HydraulicDamper(KernelModel, AbstractDamperModel):
         max_rate, max_stroke, motion_kinks = motion_numbers(self.excitation)
         if self.pressure_scale is not None:
             dp_scale = float(self.pressure_scale)
-            drop_0 = float(quasi_static_drop(valve, g, self.excitation, 0.0))
+            drop_0 = self._start_drop
+            if drop_0 is None:  # (a scalar through the vectorized law costs 12 us a case)
+                drop_0 = float(quasi_static_drop(valve, g, self.excitation, 0.0))
         else:
             drop = quasi_static_drop(valve, g, self.excitation, psi)
             dp_scale = float(np.max(np.abs(drop))) if np.any(drop) else 1e6

@@ -56,15 +56,18 @@ class SingleStateDamper(AbstractDamperModel):
         require_integrable_at_zero(self.valve.restrictor)
         self.geometry.check_stroke(*self.excitation.stroke())
         scale = self.pressure_scale
+        start = None  # the quasi-static drop at psi = 0, where the sample starts
         if scale is None:
             psi = SCALE_AZIMUTHS
             if self.valve.restrictor.has_pressure_drop:
-                scale = float(np.max(np.abs(quasi_static_pressure(self.valve, self.geometry, self.excitation, psi))))
+                drop = quasi_static_pressure(self.valve, self.geometry, self.excitation, psi)
+                scale, start = float(np.max(np.abs(drop))), float(drop[0])
                 scale = min(scale, self.geometry.compression_pressure(*self.excitation.stroke(),
                                                                       self.fluid.bulk_modulus))
             else:
                 scale = 0.0
         object.__setattr__(self, "_scale", scale if scale > 0 else 1e6)
+        object.__setattr__(self, "_start_drop", start)
 
     def capacity_rate(self, psi) -> np.ndarray:
         """B0 (1/V1 + 1/V2) in Pa/m^3 at azimuth psi."""
@@ -91,7 +94,7 @@ class SingleStateDamper(AbstractDamperModel):
 
         if not hasattr(self, "_compiled"):
             kernel = HydraulicDamper(self.geometry, self.fluid, self.valve, self.excitation,
-                                     pressure_scale=self._scale)
+                                     pressure_scale=self._scale, start_drop=self._start_drop)
             object.__setattr__(self, "_kernel", kernel)
             object.__setattr__(self, "_compiled", kernel.compiled())
         return self._compiled
