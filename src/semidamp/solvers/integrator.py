@@ -243,16 +243,22 @@ def error_norm(K, h, x, x_new, atol, rtol, QI, q_tol, n_quad, q5, q3):
 
 
 @nb.njit(**INNER)
+def extended_stage_state(x, h, K, st, xs):
+    """xs = the state at stage ``st`` of the step, x + h sum_{j < st} A[st, j] K[j]."""
+    for i in range(x.size):
+        acc = 0.0
+        for j in range(st):
+            acc += A[st, j] * K[j, i]
+        xs[i] = x[i] + h * acc
+
+
+@nb.njit(**INNER)
 def dense_coefficients(rhs, psi, c0, s0, x, x_new, h, mode, p, K, xs, F):
     """DOP853's seventh-order dense output of the last step (three more stages, into
     K[13..15]) as SciPy builds it: F (7 x N) for :func:`dense_value`."""
     n = x.size
     for st in range(N_STAGES + 1, N_EXTENDED):
-        for i in range(n):
-            acc = 0.0
-            for j in range(st):
-                acc += A[st, j] * K[j, i]
-            xs[i] = x[i] + h * acc
+        extended_stage_state(x, h, K, st, xs)
         cs, sn = rotate(c0, s0, C[st] * h)
         rhs(psi + C[st] * h, cs, sn, xs, mode, p, K[st])
     for i in range(n):
@@ -287,13 +293,8 @@ def dense_value(F, x, theta, out):
 def extended_integrands(signals, psi, c0, s0, x, h, mode, p, K, xs, sig, QI, harm, integ, n_orders):
     """The quadrature integrands at the dense output's three extra stages (K[13..15] made by
     :func:`dense_coefficients`), into QI[13..15]."""
-    n = x.size
     for st in range(N_STAGES + 1, N_EXTENDED):
-        for i in range(n):
-            acc = 0.0
-            for j in range(st):
-                acc += A[st, j] * K[j, i]
-            xs[i] = x[i] + h * acc
+        extended_stage_state(x, h, K, st, xs)
         cs, sn = rotate(c0, s0, C[st] * h)
         signals(psi + C[st] * h, cs, sn, xs, mode, p, sig)
         quadrature_integrands(sig, cs, sn, harm, integ, n_orders, QI[st])
