@@ -148,3 +148,25 @@ def test_bad_rotor_problems_name_the_key(change, message):
 def test_bad_controller_settings_name_the_key(controller, message):
     with pytest.raises(sd.InputError, match=message):
         control(dict(ROTOR_PROBLEM, controller=controller))
+
+
+def test_an_optimiser_stopped_on_an_infeasible_point_reports_the_best_feasible_iterate():
+    from semidamp.studies import rotor_hhc
+
+    problem = rotor_hhc.load_rotor_problem({"case": {"rotor": {}}, "design": {"kind": "constant"},
+                                            "objective": {"minimize": "damper_peak_force"},
+                                            "constraints": {"lag_damping_min": 0.15, "opening_min": 0.3}})
+
+    class Evaluator:  # damping falls as the aperture opens, the floor at 0.9
+        @staticmethod
+        def outputs(u):
+            return {"lag_damping_ratio": 0.15 + 0.5 * (0.9 - float(u[0])), "damper_peak_force": 1e4 / float(u[0])}
+
+    history = [{"design": [0.8], "objective": 12500.0}, {"design": [0.89], "objective": 11236.0},
+               {"design": [0.95], "objective": 10526.0}]
+    u, message = rotor_hhc._best_feasible_iterate(problem, Evaluator(), np.array([0.93]), history, "limit")
+    assert u.tolist() == [0.89] and "best feasible iterate" in message
+    # a feasible end point stands; with no feasible iterate the end point stands too
+    assert rotor_hhc._best_feasible_iterate(problem, Evaluator(), np.array([0.85]), history, "m")[0].tolist() == [0.85]
+    none = [{"design": [0.95], "objective": 10526.0}, {"error": "valve shut"}]
+    assert rotor_hhc._best_feasible_iterate(problem, Evaluator(), np.array([0.93]), none, "m")[0].tolist() == [0.93]

@@ -223,8 +223,8 @@ def error_norm(K, h, x, x_new, atol, rtol, QI, q_tol, n_quad, q5, q3):
             q3[i] += w3 * QI[j, i]
     # each quadrature's h e5^2 / sqrt(e5^2 + 0.01 e3^2), e = q / (q_tol h / 2 pi), is
     # h q5^2 / (u sqrt(q5^2 + 0.01 q3^2)) with u its unit: the largest is found by comparing
-    # fractions of squares (no division or root per quadrature, a third of the error norm's
-    # time with 25 quadratures) and only it is evaluated
+    # fractions of squares (no division or root per quadrature: 25 of each a step for the
+    # damper's harmonics and energy terms) and only it is evaluated
     best_num, best_den = 0.0, 1.0
     for i in range(n_quad):
         unit = q_tol[i]
