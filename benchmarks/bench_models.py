@@ -119,7 +119,11 @@ def main() -> None:
         except sd.ConvergenceError:  # not periodic within its 200 periods
             peer = float("nan")
         picks = {integrator: at_the_same_accuracy(model, reference, integrator, tolerances, repeats)
-                 for integrator in ("auto", "DOP853", "Radau")}
+                 for integrator in ("DOP853", "Radau")}
+        # auto is one of the two: its pick is that integrator's (timing it again only added
+        # the run-to-run noise, and a second tolerance at the same cost)
+        chosen = "Radau" if CompiledShooting(integrator="auto").stiff(model.compiled()) else "DOP853"
+        picks["auto"] = picks[chosen]
         rows.append((name, model.compiled().n_states, picks, peer))
 
     single = rows[0][2]["auto"][1]
