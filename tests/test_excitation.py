@@ -229,3 +229,25 @@ def test_sampled_messages_word_for_word(tmp_path):
     with pytest.raises(InputError) as error:
         SampledMotion.from_csv(path)
     assert str(error.value) == f"excitation file '{path}': time_s must be strictly increasing."
+
+
+def test_a_motions_stroke_is_computed_once_and_is_its_range():
+    motion = MultiharmonicMotion(3.0, (0.009, 0.0001), (-0.001, 0.0002), 0.003)
+    first = motion.stroke()
+    psi = np.linspace(0.0, 2 * np.pi, 4097)
+    assert first == (float(motion.displacement(psi).min()), float(motion.displacement(psi).max()))
+    calls = []
+    original = MultiharmonicMotion.displacement
+
+    def counting(self, psi):
+        calls.append(1)
+        return original(self, psi)
+
+    MultiharmonicMotion.displacement = counting
+    try:
+        assert motion.stroke() == first and not calls  # the kept value, not a new sample
+        assert MultiharmonicMotion(3.0, (0.002,), (0.0,), 0.0).stroke() == pytest.approx((-0.002, 0.002))
+        assert calls  # another motion samples its own
+    finally:
+        MultiharmonicMotion.displacement = original
+    assert motion == MultiharmonicMotion(3.0, (0.009, 0.0001), (-0.001, 0.0002), 0.003)  # still equal by value

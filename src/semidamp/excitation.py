@@ -46,10 +46,16 @@ class AbstractExcitation(ABC):
         return np.empty(0)
 
     def stroke(self) -> tuple[float, float]:
-        """(y_min, y_max) over one period, in m."""
-        psi = np.linspace(0.0, TWO_PI, 4097)
-        y = self.displacement(psi)
-        return float(y.min()), float(y.max())
+        """(y_min, y_max) over one period, in m; kept on the motion (it is immutable, and a
+        model's checks and scales ask for it several times: 0.3 ms each for a rotor's
+        multiharmonic guess)."""
+        cached = self.__dict__.get("_stroke")
+        if cached is None:
+            psi = np.linspace(0.0, TWO_PI, 4097)
+            y = self.displacement(psi)
+            cached = (float(y.min()), float(y.max()))
+            object.__setattr__(self, "_stroke", cached)
+        return cached
 
 
 @dataclass(frozen=True)
