@@ -10,8 +10,8 @@ from semidamp.solvers import integrator as it
 
 
 @nb.njit
-def _dense_quadrature(QI, h, theta, out):
-    it.dense_quadrature(QI, h, theta, QI.shape[1], out)
+def _partial_step_quadrature(QI, h, theta, out):
+    it.partial_step_quadrature(QI, h, theta, QI.shape[1], out)
 
 
 def _partial_integral(h: float, theta: float, psi0: float = 0.4) -> tuple[float, float]:
@@ -20,7 +20,7 @@ def _partial_integral(h: float, theta: float, psi0: float = 0.4) -> tuple[float,
     extra stages (rows 0..15 as the integrator fills them)."""
     QI = np.ascontiguousarray(np.cos(psi0 + it.C * h)[:, None])  # C[12] = 1: the stage at the end
     out = np.zeros(1)
-    _dense_quadrature(QI, h, theta, out)
+    _partial_step_quadrature(QI, h, theta, out)
     return out[0], math.sin(psi0 + theta * h) - math.sin(psi0)
 
 

@@ -301,7 +301,7 @@ def extended_integrands(signals, psi, c0, s0, x, h, mode, p, K, xs, sig, QI, har
 
 
 @nb.njit(**INNER)
-def dense_quadrature(QI, h, theta, n_quad, out):
+def partial_step_quadrature(QI, h, theta, n_quad, out):
     """The quadratures over the first ``theta`` of the step, into ``out``: each carried as a
     state through DOP853's dense output (its stages' integrands in QI[0..15] in place of
     the stages' derivatives), so of the same seventh order as the states there."""
@@ -654,7 +654,7 @@ def _land(rhs, signals, both, switches, psi, c0, s0, x, f, h_full, mode, p, K, x
             quadrature_integrands(sig, cs, sn, harm, integ, n_orders, QI[N_EXTENDED])
             extended_integrands(signals, psi, c0, s0, x, h_full, mode, p, K, xs, sig, QI, harm, integ, n_orders)
             nfev += N_EXTENDED - N_STAGES - 1
-            dense_quadrature(QI, h_full, theta_best, n_quad, q_part)
+            partial_step_quadrature(QI, h_full, theta_best, n_quad, q_part)
         for i in range(n_sw):
             g_new[i] = g_work[i]
         return event, h_land, nfev, True
