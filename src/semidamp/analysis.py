@@ -220,13 +220,73 @@ def energy_balance(work: float, terms: dict[str, float]) -> dict[str, float]:
     return energy
 
 
+#: The energy identity's terms (keys of Summary.energy) and the compiled signals whose cycle
+#: integrals they are, in the order they are summed.
+ENERGY_SIGNALS = {"valve": "power_valve", "relief": "power_relief", "leakage": "power_leakage",
+                  "check_valves": "power_check", "friction": "power_friction", "stored": "power_stored"}
+
+
+@dataclass
+class DamperSummaries:
+    """What :func:`damper_summary` gives for many compiled solutions of one structure at once,
+    one row each, with the same arithmetic (the numbers are equal bit for bit), for a batch
+    that keeps summaries only. ``finite`` says whether all of a row's
+    :meth:`Summary.values` up to harmonic ``orders`` are finite; ``dissipated`` and
+    ``relative_residual`` are the energy identity's (NaN for a model without energy terms);
+    ``cos`` and ``sin`` have every harmonic integrated."""
+
+    peak_force: np.ndarray
+    max_force: np.ndarray
+    min_force: np.ndarray
+    work_per_cycle: np.ndarray
+    cos: np.ndarray
+    sin: np.ndarray
+    dissipated: np.ndarray
+    relative_residual: np.ndarray
+    finite: np.ndarray
+
+    @classmethod
+    def from_quadratures(cls, system, quad: np.ndarray, extremes: np.ndarray, integrated: int, orders: int
+                         ) -> DamperSummaries:
+        """Rows of ``quad`` and ``extremes`` as :meth:`SignalSummary.from_quadratures` reads one
+        (``integrated`` harmonics in ``quad``; ``orders`` those of the summary checked)."""
+        names = system.signal_names
+        width = 2 * (integrated + 1)
+        j = system.harmonic_signals.index(names.index("force"))
+        cos = quad[:, j * width: j * width + integrated + 1] / np.pi
+        sin = quad[:, j * width + integrated + 1: (j + 1) * width] / np.pi
+        cos[:, 0] /= 2.0
+        sin[:, 0] = 0.0
+        base = len(system.harmonic_signals) * width
+        integral = {names[index]: quad[:, base + k] for k, index in enumerate(system.integral_signals)}
+        force = extremes[:, system.extreme_signals.index(names.index("force"))]
+        f_min, f_max = force[:, 1], force[:, 3]
+        work = integral["power_work"]
+        terms = [integral[name] for name in ENERGY_SIGNALS.values() if name in integral]
+        finite = np.isfinite(f_min) & np.isfinite(f_max) & np.isfinite(work)
+        finite &= np.isfinite(cos[:, : orders + 1]).all(axis=1) & np.isfinite(sin[:, : orders + 1]).all(axis=1)
+        nan = np.full(work.shape, np.nan)
+        dissipated, residual = nan, nan.copy()
+        if terms:  # as energy_balance sums them, term by term from 0
+            dissipated = np.zeros(work.shape)
+            total = np.zeros(work.shape)
+            for name in ENERGY_SIGNALS.values():
+                if name in integral:
+                    total = total + integral[name]
+                    if name != "power_stored":
+                        dissipated = dissipated + integral[name]
+            residual = np.abs(work - total) / np.maximum(np.abs(work), 1e-300)
+            for values in (dissipated, residual, *terms):
+                finite &= np.isfinite(values)
+        return cls(np.maximum(np.abs(f_max), np.abs(f_min)), f_max, f_min, work, cos, sin, dissipated, residual,
+                   finite)
+
+
 def damper_summary(signals: SignalSummary, model) -> Summary:
     """The damper :class:`Summary` of a compiled solution's :class:`SignalSummary`."""
     psi_min, f_min, psi_max, f_max = signals.extremes["force"]
     integrals = signals.integrals
-    names = {"valve": "power_valve", "relief": "power_relief", "leakage": "power_leakage",
-             "check_valves": "power_check", "friction": "power_friction", "stored": "power_stored"}
-    terms = {key: integrals[name] for key, name in names.items() if name in integrals}
+    terms = {key: integrals[name] for key, name in ENERGY_SIGNALS.items() if name in integrals}
     work = integrals["power_work"]
     two = getattr(model, "two_chamber", False)
     p_min = p_max = None

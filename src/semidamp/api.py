@@ -235,70 +235,92 @@ def solve_many(
         raise InputError(f"workers = {workers} must be >= 1.")
     from semidamp.solvers.batch import solve_batch
 
-    outcomes: list = [None] * len(cases)
-    harmonics: list[int] = []  # kept instead of the cases: 10^5 cases would not fit in memory
+    results: list = [None] * len(cases)
     bar = progress_bar(len(cases), progress)
+    table = _SummaryTable(len(cases), bar) if summaries_only else None
+    built = 0
 
     families = _Families()
 
     def items():
+        nonlocal built
         for item in cases:  # built as the batch goes: a bad case raises here, before it is solved
             case = families.case(item)
-            harmonics.append(case.harmonics)
-            if not summaries_only:
-                outcomes[len(harmonics) - 1] = case
+            if table is not None:
+                table.order(case.harmonics)
+            else:
+                results[built] = case
+            built += 1
             yield case.model(), solver or case.solver
 
     def done(index: int, solution) -> None:
-        if isinstance(solution, ConvergenceError) and summaries_only:
-            outcomes[index] = (None, str(solution), harmonics[index])
+        if isinstance(solution, ConvergenceError) and table is not None:
+            table.failed(index, str(solution))
         elif isinstance(solution, Exception):
             raise solution
-        elif summaries_only:
-            outcomes[index] = (_summary_row(solution, harmonics[index]), solution.report.message, harmonics[index])
+        elif table is not None:
+            table.solved(index, solution)
         else:
-            outcomes[index] = Result(outcomes[index], solution)
+            results[index] = Result(results[index], solution)
         bar.update(1)
 
     try:
-        solve_batch(items(), workers, done)
+        solve_batch(items(), workers, done, table)
     finally:
         bar.close()
-    if not summaries_only:
-        return outcomes
-    return _batch(outcomes)
+    return results if table is None else table.summary()
 
 
-def _summary_row(solution, harmonics: int) -> tuple:
-    """A compact row of a solution's summary, not the Summary object: 10^5 of them must stay small."""
-    s = solution.summary(harmonics)
-    r = s.solver
-    return (np.array([s.peak_force, s.max_force, s.min_force, s.work_per_cycle, r.residual]),
-            s.harmonics.cos, s.harmonics.sin, r.converged, r.iterations, r.nfev)
+class _SummaryTable:
+    """The :class:`BatchSummary` of ``solve_many(summaries_only=True)``, filled as its blocks
+    finish: a block's plainly finished rows at once, the others one by one."""
 
+    def __init__(self, n: int, bar) -> None:
+        self.n = n
+        self.bar = bar
+        self.orders: int | None = None
+        self.out: BatchSummary | None = None
 
-def _batch(outcomes) -> BatchSummary:
-    orders = {harmonics for _, _, harmonics in outcomes}
-    if len(orders) > 1:
-        raise InputError(f"summaries_only needs one output.harmonics for all cases, got {sorted(orders)}.")
-    n = len(outcomes)
-    k = orders.pop() + 1 if outcomes else 1
-    nan = np.full(n, np.nan)
-    out = BatchSummary(nan.copy(), nan.copy(), nan.copy(), nan.copy(), np.full((n, k), np.nan),
-                       np.full((n, k), np.nan), np.zeros(n, bool), np.zeros(n, np.int64), nan.copy(),
-                       np.zeros(n, np.int64), [])
-    for i, (row, message, _) in enumerate(outcomes):
-        out.messages.append(message)
-        if row is None:
-            continue
-        scalars, cos, sin, converged, iterations, nfev = row
-        out.peak_force[i], out.max_force[i], out.min_force[i], out.work_per_cycle[i], out.residual[i] = scalars
-        out.harmonics_cos[i] = cos
-        out.harmonics_sin[i] = sin
-        out.converged[i] = converged
-        out.iterations[i] = iterations
-        out.nfev[i] = nfev
-    return out
+    def order(self, harmonics: int) -> None:
+        """Every case must ask for the same number of harmonics: the arrays have one width."""
+        if self.orders is None:
+            self.orders = harmonics
+            n, k, nan = self.n, harmonics + 1, np.full(self.n, np.nan)
+            self.out = BatchSummary(nan.copy(), nan.copy(), nan.copy(), nan.copy(), np.full((n, k), np.nan),
+                                    np.full((n, k), np.nan), np.zeros(n, bool), np.zeros(n, np.int64), nan.copy(),
+                                    np.zeros(n, np.int64), [""] * n)
+        elif harmonics != self.orders:
+            raise InputError(f"summaries_only needs one output.harmonics for all cases, got {self.orders} and "
+                             f"{harmonics}.")
+
+    def add(self, rows) -> None:
+        """A block's :class:`~semidamp.solvers.batch.SummaryRows`."""
+        out, i, s = self.out, rows.indices, rows.summaries
+        out.peak_force[i], out.max_force[i], out.min_force[i] = s.peak_force, s.max_force, s.min_force
+        out.work_per_cycle[i], out.residual[i] = s.work_per_cycle, rows.residual
+        out.harmonics_cos[i], out.harmonics_sin[i] = s.cos, s.sin
+        out.converged[i], out.iterations[i], out.nfev[i] = True, rows.iterations, rows.nfev
+        for index, message in zip(i.tolist(), rows.messages, strict=True):
+            out.messages[index] = message
+        self.bar.update(len(i))
+
+    def solved(self, index: int, solution) -> None:
+        s = solution.summary(self.orders)
+        r = s.solver
+        out = self.out
+        out.peak_force[index], out.max_force[index], out.min_force[index] = s.peak_force, s.max_force, s.min_force
+        out.work_per_cycle[index], out.residual[index] = s.work_per_cycle, r.residual
+        out.harmonics_cos[index], out.harmonics_sin[index] = s.harmonics.cos, s.harmonics.sin
+        out.converged[index], out.iterations[index], out.nfev[index] = r.converged, r.iterations, r.nfev
+        out.messages[index] = r.message
+
+    def failed(self, index: int, message: str) -> None:
+        self.out.messages[index] = message
+
+    def summary(self) -> BatchSummary:
+        if self.out is None:  # no cases
+            self.order(0)
+        return self.out
 
 
 class _NoBar:

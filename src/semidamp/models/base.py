@@ -157,11 +157,41 @@ class AbstractModel(ABC):
         return f"switch {k} of {type(self).__name__} failed at psi = {math.degrees(psi):.2f} deg"
 
 
+def scale_is_off(actual, guessed, factor: float):
+    """Where a state scale ``guessed`` from the inputs is off by more than ``factor`` from the
+    ``actual`` one of a solution (a positive finite number; elsewhere the guess is kept): the
+    damper models then solve again at the actual scale. Works on arrays, for a batch's rows."""
+    actual = np.asarray(actual, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.maximum(actual / guessed, guessed / actual)
+    return np.isfinite(actual) & (actual > 0.0) & (ratio > factor)
+
+
 class AbstractDamperModel(AbstractModel):
     """A damper driven by a periodic piston motion: outputs include force, displacement
     and velocity, and its energy terms add up to the work per cycle."""
 
     excitation: AbstractExcitation
+
+    def scale_reference(self) -> tuple[float, float, float] | None:
+        """(pressure scale guessed, Pa; force not made by pressure, N; piston area, m^2): the
+        actual scale of a solution is (peak force - that force) / area (see :meth:`rescaled`).
+        None for a model whose scale is not guessed (nothing to re-derive)."""
+        return None
+
+    def rescaled(self, solution, factor: float):
+        """This damper with its pressure scale from the solution's peak force, when the
+        guessed one is off by more than ``factor`` (:func:`scale_is_off`), else None."""
+        reference = self.scale_reference()
+        if reference is None:
+            return None
+        scale, offset, area = reference
+        actual = (solution.summary().peak_force - offset) / area
+        return self.with_pressure_scale(actual) if scale_is_off(actual, scale, factor) else None
+
+    def with_pressure_scale(self, scale: float):
+        """This damper with ``scale`` (Pa) as its states' pressure scale (for :meth:`rescaled`)."""
+        raise NotImplementedError(f"{type(self).__name__} has a scale_reference but no with_pressure_scale.")
 
     @property
     def angular_frequency(self) -> float:

@@ -387,15 +387,12 @@ class HydraulicDamper(KernelModel, AbstractDamperModel):
                  "check_valves": "power_check", "friction": "power_friction", "stored": "power_stored"}
         return {key: outputs[name] * omega for key, name in names.items()}
 
-    def rescaled(self, solution, factor: float):
-        """This damper with its pressure scale from the solution's peak force, when the
-        quasi-static guess is off by more than ``factor`` (else None)."""
-        summary = solution.summary()
-        actual = (summary.peak_force - (self.friction.coulomb if self.friction else 0.0)) / self.geometry.piston_area
-        if not np.isfinite(actual) or actual <= 0.0 or max(actual / self._dp_scale, self._dp_scale / actual) <= factor:
-            return None
+    def scale_reference(self) -> tuple[float, float, float]:
+        return self._dp_scale, (self.friction.coulomb if self.friction else 0.0), self.geometry.piston_area
+
+    def with_pressure_scale(self, scale: float):
         return HydraulicDamper(self.geometry, self.fluid, self.valve, self.excitation, self.chambers, self.actuator,
-                               self.relief, self.replenishment, self.friction, pressure_scale=actual)
+                               self.relief, self.replenishment, self.friction, pressure_scale=float(scale))
 
     def switch_message(self, k, psi):
         if k in (dk.SW_FLOOR, dk.SW_FLOOR + 1):

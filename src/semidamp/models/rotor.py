@@ -293,13 +293,11 @@ class RotorModel(KernelModel, AbstractDamperModel):
     def energy_terms(self, outputs):
         return self.damper.energy_terms(outputs)
 
-    def rescaled(self, solution, factor: float):
-        summary = solution.summary()
-        actual = (summary.peak_force - (self.friction.coulomb if self.friction else 0.0)) / self.geometry.piston_area
-        scale = self.damper._dp_scale
-        if not np.isfinite(actual) or actual <= 0.0 or max(actual / scale, scale / actual) <= factor:
-            return None
-        return RotorModel(self.damper_parts, self.rotor, pressure_scale=actual)
+    def scale_reference(self) -> tuple[float, float, float]:
+        return self.damper.scale_reference()
+
+    def with_pressure_scale(self, scale: float):
+        return RotorModel(self.damper_parts, self.rotor, pressure_scale=float(scale))
 
     def switch_message(self, k, psi):
         if k >= dk.N_SWITCHES:

@@ -104,13 +104,11 @@ class SingleStateDamper(AbstractDamperModel):
         self.compiled()
         return self._kernel.relaxation()
 
-    def rescaled(self, solution, factor: float):
-        """This damper with its pressure scale from the solution's peak force, when the
-        quasi-static guess is off by more than ``factor`` (else None)."""
-        actual = solution.summary().peak_force / self.geometry.piston_area
-        if not np.isfinite(actual) or actual <= 0.0 or max(actual / self._scale, self._scale / actual) <= factor:
-            return None
-        return replace(self, pressure_scale=actual)
+    def scale_reference(self) -> tuple[float, float, float]:
+        return self._scale, 0.0, self.geometry.piston_area
+
+    def with_pressure_scale(self, scale: float):
+        return replace(self, pressure_scale=float(scale))
 
     def outputs(self, psi, x, dxdpsi=None, modes=None):
         psi = np.asarray(psi, dtype=float)

@@ -46,6 +46,17 @@ ENERGY_FACTOR = 100.0
 #: solver.tolerance must be at least this fraction of solver.rtol.
 TOLERANCE_FLOOR = 0.1
 
+def energy_limit(rtol: float) -> float:
+    """The relative residual of the energy identity a solution at ``rtol`` may have."""
+    return max(ENERGY_FACTOR * rtol, 1e-12)
+
+
+def energy_closes(residual, dissipated, work, limit):
+    """Whether the energy identity closes to ``limit`` with no energy generated (the energy
+    checks of :meth:`AbstractPeriodicSolver.check`; on arrays, for a batch's rows)."""
+    return (np.asarray(residual) <= limit) & (np.asarray(dissipated) >= -limit * np.maximum(np.abs(work), 1e-300))
+
+
 #: The state scale is re-derived from the solution when the one the model guessed is off
 #: by more than this factor (a nearly closing valve: the quasi-static guess is 1e10 too
 #: large, and an absolute tolerance tied to it would be useless).
@@ -165,7 +176,7 @@ class AbstractPeriodicSolver(ABC):
         if not np.all(np.isfinite(values)):
             return ("the periodic solution holds non-finite numbers: the case is outside what the model can "
                     "represent. Check the valve's opening and the fluid's compressibility.")
-        limit = max(ENERGY_FACTOR * self.rtol, 1e-12)
+        limit = energy_limit(self.rtol)
         residual = summary.energy.get("relative_residual")
         if residual is None:  # a model without energy terms
             return ""
@@ -174,7 +185,7 @@ class AbstractPeriodicSolver(ABC):
                     f"{limit:.1e} ({ENERGY_FACTOR:g} x solver.rtol): the orbit is not accurate (a nearly closing "
                     "valve or an extreme stiffness). Tighten solver.rtol, or use solver.method = 'compiled'.")
         dissipated = summary.energy["dissipated"]
-        if dissipated < -limit * max(abs(summary.work_per_cycle), 1e-300):
+        if not energy_closes(residual, dissipated, summary.work_per_cycle, limit):
             return (f"the solution's restrictors generate energy ({dissipated:.4g} J per cycle): it is not "
                     "accurate. Tighten solver.rtol.")
         return ""

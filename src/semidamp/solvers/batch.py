@@ -11,21 +11,40 @@ per model as :meth:`~semidamp.solvers.base.AbstractPeriodicSolver.finish`. Resul
 independent of the batch's order, its grouping and the number of threads.
 
 While the compiled loop runs on one block of rows, the next block is packed in Python, so the
-packing (a model's compiled form, about 0.2 ms) overlaps the integration.
+packing (a model's compiled form, about 0.1 ms) overlaps the integration.
+
+A caller that keeps summaries only (``solve_many(summaries_only=True)``, a sweep) gets them
+for a whole block at once (:class:`SummaryRows`): the rows whose solve is done after the
+compiled call (converged, the pressure scale guessed well enough, the solver's checks passed:
+nearly all of them) are summarized with array arithmetic, the same numbers as a per-case
+summary; only the others go through the per-case finish.
 """
 
 from __future__ import annotations
 
+import math
 import threading
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numba as nb
 import numpy as np
 
+from semidamp.analysis import ENERGY_SIGNALS, DamperSummaries
+from semidamp.models.base import AbstractDamperModel, scale_is_off
 from semidamp.models.packing import NotCompilable
+from semidamp.solvers import integrator as it
 from semidamp.solvers import periodic as pr
-from semidamp.solvers.compiled import CompiledOutcome, CompiledShooting, CompiledSolution, quadrature_size, settings
+from semidamp.solvers.base import RESCALE_FACTOR, AbstractPeriodicSolver, energy_closes, energy_limit
+from semidamp.solvers.compiled import (
+    CompiledOutcome,
+    CompiledShooting,
+    CompiledSolution,
+    converged_message,
+    quadrature_size,
+    settings,
+)
 
 #: Rows packed and solved together: large enough that the compiled loop keeps every core busy,
 #: small enough that packing the next block overlaps it.
@@ -66,8 +85,97 @@ class _Block:
     rows: list = field(default_factory=list)  # (index, model, system, solver)
 
 
-def _run_block(block: _Block, threads: int) -> list[CompiledOutcome]:
-    """Solve one block's rows in one compiled call; their outcomes in row order."""
+@dataclass
+class BlockResult:
+    """What one compiled call returns for a block: one row per case."""
+
+    periodic_state: np.ndarray
+    periodic_mode: np.ndarray
+    monodromy: np.ndarray
+    quad: np.ndarray
+    extremes: np.ndarray
+    out: np.ndarray
+    counters: np.ndarray
+
+    def outcome(self, r: int) -> CompiledOutcome:
+        """Row ``r`` as the outcome of a single compiled solve."""
+        return CompiledOutcome(self.periodic_state[r].copy(), self.periodic_mode[r].copy(), self.monodromy[r].copy(),
+                               self.quad[r].copy(), self.extremes[r].copy(), self.out[r].copy(),
+                               self.counters[r].copy())
+
+
+@dataclass
+class SummaryRows:
+    """Summaries of some rows of a block, found together: ``indices`` are the cases' numbers in
+    the batch; ``summaries`` has their harmonics up to the order asked for."""
+
+    indices: np.ndarray
+    summaries: DamperSummaries
+    residual: np.ndarray
+    iterations: np.ndarray
+    nfev: np.ndarray
+    messages: list[str]
+
+
+#: Harmonics of the summary a solver's own checks look at (AbstractPeriodicSolver.check).
+CHECKED_ORDERS = 8
+
+
+def _finished_plainly(solver) -> bool:
+    """Whether ``solver`` finishes a first compiled solve by the base class's finish and check."""
+    kind = type(solver)
+    return kind.finish is AbstractPeriodicSolver.finish and kind.check is AbstractPeriodicSolver.check
+
+
+def summary_rows(block: _Block, result: BlockResult, orders: int) -> tuple[np.ndarray, SummaryRows | None]:
+    """(which rows, summaries of those rows): the rows of ``block`` whose solve ends with the
+    compiled call, i.e. :meth:`AbstractPeriodicSolver.finish` would keep the first solution as
+    it is (converged, the pressure scale within RESCALE_FACTOR, its checks passed), summarized
+    together with :class:`~semidamp.analysis.DamperSummaries`; the others need the per-case
+    finish. A block of models that are not dampers has no such rows."""
+    rows = len(block.rows)
+    none = np.zeros(rows, dtype=bool), None
+    compiled, first = block.compiled, block.rows[0][2]
+    names = first.signal_names
+    if (compiled.orders < max(orders, CHECKED_ORDERS) or "force" not in names or "power_work" not in names
+            or names.index("force") not in first.harmonic_signals or names.index("force") not in first.extreme_signals
+            or names.index("power_work") not in first.integral_signals):
+        return none
+    references = np.empty((rows, 3))
+    rtol = np.empty(rows)
+    for r, (_, model, _, solver) in enumerate(block.rows):
+        if not isinstance(model, AbstractDamperModel) or not _finished_plainly(solver):
+            return none
+        reference = model.scale_reference()
+        if reference is None:  # (a scale that is not guessed is never re-derived: every row is plain)
+            reference = (1.0, 0.0, math.inf)
+        references[r] = reference
+        rtol[r] = solver.rtol
+    out = result.out
+    residual = out[:, pr.OUT_RESIDUAL]
+    converged = (out[:, pr.OUT_STATUS] == it.OK) & (residual <= compiled.tolerance)
+    s = DamperSummaries.from_quadratures(first, result.quad, result.extremes, compiled.orders, CHECKED_ORDERS)
+    actual = (s.peak_force - references[:, 1]) / references[:, 2]
+    keep = converged & ~scale_is_off(actual, references[:, 0], RESCALE_FACTOR) & s.finite
+    integrated = {names[index] for index in first.integral_signals}
+    if integrated & set(ENERGY_SIGNALS.values()):  # (a model without energy terms has no energy checks)
+        limit = np.array([energy_limit(value) for value in rtol])
+        keep &= energy_closes(s.relative_residual, s.dissipated, s.work_per_cycle, limit)
+    taken = np.flatnonzero(keep)
+    if taken.size == 0:
+        return keep, None
+    picked = DamperSummaries(s.peak_force[taken], s.max_force[taken], s.min_force[taken], s.work_per_cycle[taken],
+                             s.cos[taken, : orders + 1], s.sin[taken, : orders + 1], s.dissipated[taken],
+                             s.relative_residual[taken], s.finite[taken])
+    iterations = out[taken, pr.OUT_ITERATIONS].astype(np.int64)
+    nfev = out[taken, pr.OUT_NFEV].astype(np.int64)
+    messages = [converged_message(int(n), float(x)) for n, x in zip(iterations, residual[taken], strict=True)]
+    indices = np.array([block.rows[r][0] for r in taken], dtype=np.int64)
+    return keep, SummaryRows(indices, picked, residual[taken], iterations, nfev, messages)
+
+
+def _run_block(block: _Block, threads: int) -> BlockResult:
+    """Solve one block's rows in one compiled call."""
     compiled = block.compiled
     first = block.rows[0][2]
     n, rows = first.n_states, len(block.rows)
@@ -109,22 +217,42 @@ def _run_block(block: _Block, threads: int) -> list[CompiledOutcome]:
         finally:
             nb.set_parallel_chunksize(previous_chunk)
             nb.set_num_threads(previous)
-    return [CompiledOutcome(X_OUT[r].copy(), MODE_OUT[r].copy(), MONODROMY[r].copy(), QUAD[r].copy(),
-                            EXTREMES[r].copy(), OUT[r].copy(), COUNTERS[r].copy()) for r in range(rows)]
+    return BlockResult(X_OUT, MODE_OUT, MONODROMY, QUAD, EXTREMES, OUT, COUNTERS)
 
 
-def solve_batch(items: Iterable[tuple], threads: int, done: Callable[[int, object], None]) -> None:
+class SummaryConsumer(Protocol):
+    """Where a batch that keeps summaries only puts them: ``orders`` harmonics (known once the
+    first case is built), ``add`` takes each block's :class:`SummaryRows`."""
+
+    orders: int | None
+
+    def add(self, rows: SummaryRows) -> None: ...
+
+
+def solve_batch(items: Iterable[tuple], threads: int, done: Callable[[int, object], None],
+                summaries: SummaryConsumer | None = None) -> None:
     """Solve the i-th ``(model, solver)`` of ``items`` as ``solver.solve(model)`` would, the
     compiled part of all of them in blocks of one compiled call each; ``done(i, result)``
     receives each solution, or the ConvergenceError or InputError that :meth:`solve` would
     raise. ``items`` is consumed as it goes (a generator keeps 10^5 cases out of memory: only
     about two blocks are alive at once). A model without a compiled form, or a solver without a
-    compiled path, is solved on its own."""
+    compiled path, is solved on its own.
+
+    With ``summaries``, a caller that keeps summaries only gets those of each block's plainly
+    finished rows as :class:`SummaryRows` (see :func:`summary_rows`) instead of solutions
+    through ``done``."""
     pending: dict[tuple, _Block] = {}
     running: list = []  # the block in the compiled loop now: (thread, block, result)
 
-    def finish(block: _Block, outcomes: list[CompiledOutcome]) -> None:
-        for (index, model, system, solver), outcome in zip(block.rows, outcomes, strict=True):
+    def finish(block: _Block, result: BlockResult) -> None:
+        handled = np.zeros(len(block.rows), dtype=bool)
+        if summaries is not None:
+            handled, rows = summary_rows(block, result, summaries.orders)
+            if rows is not None:
+                summaries.add(rows)
+        for r in np.flatnonzero(~handled):
+            index, model, system, solver = block.rows[r]
+            outcome = result.outcome(r)
             try:
                 solution = CompiledSolution(model, block.compiled.report(outcome, model), system, outcome,
                                             block.compiled)
@@ -135,7 +263,7 @@ def solve_batch(items: Iterable[tuple], threads: int, done: Callable[[int, objec
                 solution = exc
             done(index, solution)
 
-    def collect() -> tuple[_Block, list[CompiledOutcome]] | None:
+    def collect() -> tuple[_Block, BlockResult] | None:
         if not running:
             return None
         thread, block, result = running.pop()

@@ -92,6 +92,11 @@ def settings(solver, system, orders: int) -> tuple[np.ndarray, ...]:
     return (pi, pf, *indices)
 
 
+def converged_message(iterations: int, residual: float) -> str:
+    """A converged compiled solve's report message."""
+    return f"converged in {iterations} Newton iterations: periodicity residual {residual:.2e} of the state scale"
+
+
 def quadrature_size(system, orders: int) -> int:
     return len(system.harmonic_signals) * 2 * (orders + 1) + len(system.integral_signals)
 
@@ -151,8 +156,7 @@ class CompiledShooting(AbstractPeriodicSolver):
         converged = status == it.OK and outcome.residual <= self.tolerance
         kind = "ok"
         if converged:
-            message = (f"converged in {outcome.iterations} Newton iterations: periodicity residual "
-                       f"{outcome.residual:.2e} of the state scale")
+            message = converged_message(outcome.iterations, outcome.residual)
         elif status == it.FAILED_SWITCH:
             message = model.switch_message(int(outcome.out[pr.OUT_SWITCH]), float(outcome.out[pr.OUT_FAIL_PSI]))
             kind = "invalid-input"

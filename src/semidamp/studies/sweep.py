@@ -169,8 +169,22 @@ def _solve_points(study: Study, indices: Sequence[int], orders: int, solver, wor
         scalars = [s.peak_force, s.max_force, s.min_force, s.work_per_cycle, r.residual, r.iterations, r.nfev, 1.0]
         ready(where[j], (np.array(scalars, dtype=float), s.harmonics.cos, s.harmonics.sin, "ok"))
 
-    solve_batch(items(), workers or os.cpu_count() or 1, done)
+    solve_batch(items(), workers or os.cpu_count() or 1, done, _Rows(orders, ready, where))
     return rows
+
+
+class _Rows:
+    """A sweep's rows of the points a batch summarizes together (:class:`~semidamp.solvers.batch.SummaryRows`)."""
+
+    def __init__(self, orders: int, ready, where: list[int]) -> None:
+        self.orders, self.ready, self.where = orders, ready, where
+
+    def add(self, rows) -> None:
+        s = rows.summaries
+        scalars = np.column_stack([s.peak_force, s.max_force, s.min_force, s.work_per_cycle, rows.residual,
+                                   rows.iterations, rows.nfev, np.ones(len(rows.indices))])
+        for j, row, cos, sin in zip(rows.indices.tolist(), scalars, s.cos, s.sin, strict=True):
+            self.ready(self.where[j], (row, cos, sin, "ok"))
 
 
 def _arrays(rows: list) -> dict[str, np.ndarray]:
