@@ -8,6 +8,7 @@ valve can check that the parameter stays physical before any solve.
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -270,6 +271,8 @@ class SingleHarmonicActivity(AbstractActivity):
         return self.order * np.asarray(psi, dtype=float) + self.offset
 
     def value(self, psi):
+        if type(psi) is float:  # (one azimuth, as packing asks: NumPy on a scalar costs a microsecond)
+            return 1.0 + self.amplitude * math.cos(self.order * psi + self.offset)
         return 1.0 + self.amplitude * np.cos(self._angle(psi))
 
     def slope(self, psi):

@@ -21,7 +21,7 @@ from semidamp.excitation import AbstractExcitation
 from semidamp.models import damper_kernel as dk
 from semidamp.models import packing
 from semidamp.models.base import AbstractDamperModel, KernelModel
-from semidamp.models.kernels import EVENT, LAND, CompiledSystem, Kernels
+from semidamp.models.kernels import LAND, CompiledSystem, Kernels
 from semidamp.params import DamperGeometry, Fluid
 from semidamp.parts import Actuator, DynamicRelief, Friction, Replenishment
 from semidamp.restrictors import require_integrable_at_zero
@@ -33,6 +33,14 @@ KERNELS = Kernels(dk.rhs, dk.signals, dk.jacobian, dk.switches, dk.transition, d
 #: built once: a sweep packs thousands of dampers, and each linspace costs microseconds.
 SCALE_AZIMUTHS = np.linspace(0.0, 2.0 * np.pi, 721)
 SLOPE_AZIMUTHS = np.linspace(0.0, 2.0 * np.pi, 73)
+#: Signals that share a scale (index arrays, built once: a list index costs a conversion each time).
+_FORCES = np.array([dk.S_FORCE, dk.S_FRICTION])
+_PRESSURES = np.array([dk.S_DP, dk.S_P1, dk.S_P2])
+_FLOWS = np.array([dk.S_Q_PISTON, dk.S_Q_VALVE, dk.S_Q_RELIEF, dk.S_Q_LEAK, dk.S_Q_COMP, dk.S_Q_CHECK])
+_LIFTS = np.array([dk.S_LIFT_A, dk.S_LIFT_B])
+_INDICATORS = np.array([dk.S_RELIEF_OPEN, dk.S_SATURATED])
+_POWERS = np.array([dk.S_W_WORK, dk.S_W_VALVE, dk.S_W_RELIEF, dk.S_W_LEAK, dk.S_W_CHECK, dk.S_W_FRICTION,
+                    dk.S_W_STORED])
 SCALE_AZIMUTHS.flags.writeable = False
 SLOPE_AZIMUTHS.flags.writeable = False
 
@@ -64,8 +72,11 @@ def quasi_static_drop(valve: ActiveValve, geometry: DamperGeometry, excitation, 
     when the restrictor has no inverse law."""
     if not valve.restrictor.has_pressure_drop:
         return np.zeros(np.shape(psi))
-    q = geometry.piston_area * excitation.velocity(psi)
-    return np.asarray(valve.pressure_drop(q, psi), dtype=float)
+    if psi is SCALE_AZIMUTHS:  # the velocities there kept on the motion: a sweep's cases share it
+        velocity = packing.memo(excitation, "scale_velocity", lambda: excitation.velocity(SCALE_AZIMUTHS))
+    else:
+        velocity = excitation.velocity(psi)
+    return np.asarray(valve.pressure_drop(geometry.piston_area * velocity, psi), dtype=float)
 
 
 class HydraulicDamper(KernelModel, AbstractDamperModel):
@@ -234,29 +245,30 @@ class HydraulicDamper(KernelModel, AbstractDamperModel):
         else:
             chambers = [dp0]
         x0 = np.array(chambers + initial + ([0.0] * 4 if self.relief is not None else []), dtype=float)
-        kinks = np.unique(np.concatenate([valve.activity.kinks(), motion_kinks]))
-        kinks = kinks[(kinks > 0.0) & (kinks < 2.0 * np.pi)]
+        kinks = np.concatenate([valve.activity.kinks(), motion_kinks])
+        if kinks.size:  # (most activities and motions are smooth: np.unique costs microseconds)
+            kinks = np.unique(kinks)
+            kinks = kinks[(kinks > 0.0) & (kinks < 2.0 * np.pi)]
         force = g.piston_area * pscale
         stroke = max_stroke or 1.0
         rate = max_rate or 1.0
         signal_scale = np.ones(dk.N_SIGNALS)
-        signal_scale[[dk.S_FORCE, dk.S_FRICTION]] = force
+        signal_scale[_FORCES] = force
         signal_scale[dk.S_DISPLACEMENT] = stroke
         signal_scale[dk.S_VELOCITY] = rate * omega
         signal_scale[dk.S_VALVE] = abs(valve.reference)
-        signal_scale[[dk.S_DP, dk.S_P1, dk.S_P2]] = pscale
+        signal_scale[_PRESSURES] = pscale
         flow = g.piston_area * rate * omega
-        signal_scale[[dk.S_Q_PISTON, dk.S_Q_VALVE, dk.S_Q_RELIEF, dk.S_Q_LEAK, dk.S_Q_COMP, dk.S_Q_CHECK]] = flow
+        signal_scale[_FLOWS] = flow
         if self.relief is not None:
-            signal_scale[[dk.S_LIFT_A, dk.S_LIFT_B]] = self.relief.max_lift
+            signal_scale[_LIFTS] = self.relief.max_lift
         signal_scale[dk.S_MASS] = header[dk.H_MASS0] or 1.0
         # the indicators jump where their switches are: their integrals are exact by the
         # landing on those switches, and an error estimate across a jump would stall the step
-        signal_scale[[dk.S_RELIEF_OPEN, dk.S_SATURATED]] = np.inf
+        signal_scale[_INDICATORS] = np.inf
         # the powers per dpsi: about force x dy/dpsi
         power = force * rate
-        signal_scale[[dk.S_W_WORK, dk.S_W_VALVE, dk.S_W_RELIEF, dk.S_W_LEAK, dk.S_W_CHECK, dk.S_W_FRICTION,
-                      dk.S_W_STORED]] = power
+        signal_scale[_POWERS] = power
         kinds = list(dk.SWITCH_KINDS)
         if self.actuator is not None and self.actuator.kind == "first-order":
             kinds[dk.SW_ACT], kinds[dk.SW_ACT + 1] = LAND, LAND  # the rate limit clips a continuous law
@@ -280,7 +292,6 @@ class HydraulicDamper(KernelModel, AbstractDamperModel):
             r = self.replenishment
             slope = r.flow_constant / (2.0 * math.sqrt(r.crack_pressure + r.opening_span))
             fast = max(fast, fl.bulk_modulus / min(g.chamber_volume, g.chamber_volume_2) * slope / omega)
-        assert all(k in (LAND, EVENT, 2) for k in kinds)
         return CompiledSystem(
             kernels=KERNELS if n_inv else NO_INVARIANTS, params=params, state_names=tuple(names),
             state_scale=np.array(scales, dtype=float), initial_state=x0, signal_names=dk.SIGNAL_NAMES,

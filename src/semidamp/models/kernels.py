@@ -285,16 +285,20 @@ class CompiledSystem:
                   (self.switch_scale, len(self.switch_kinds), "switch_scale"),
                   (self.invariant_scale, self.n_invariants, "invariant_scale")]
         for array, size, name in checks:
-            if np.shape(array) != (size,):
-                raise InputError(f"CompiledSystem.{name} must have {size} values, got shape {np.shape(array)}.")
+            shape = array.shape if isinstance(array, np.ndarray) else np.shape(array)
+            if shape != (size,):
+                raise InputError(f"CompiledSystem.{name} must have {size} values, got shape {shape}.")
         if n == 0:
             raise InputError("a compiled system needs at least one state.")
-        for index in self.harmonic_signals + self.integral_signals + self.extreme_signals:
-            if not 0 <= index < len(self.signal_names):
-                raise InputError(f"signal index {index} is outside the {len(self.signal_names)} signals.")
+        indices = self.harmonic_signals + self.integral_signals + self.extreme_signals
+        if indices and not 0 <= min(indices) <= max(indices) < len(self.signal_names):
+            outside = next(i for i in indices if not 0 <= i < len(self.signal_names))
+            raise InputError(f"signal index {outside} is outside the {len(self.signal_names)} signals.")
         object.__setattr__(self, "params", np.ascontiguousarray(self.params, dtype=np.float64))
-        object.__setattr__(self, "initial_mode", np.ascontiguousarray(np.atleast_1d(self.initial_mode),
-                                                                      dtype=np.int64))
+        mode = self.initial_mode
+        if not (isinstance(mode, np.ndarray) and mode.dtype == np.int64 and mode.ndim == 1
+                and mode.flags.c_contiguous):
+            object.__setattr__(self, "initial_mode", np.ascontiguousarray(np.atleast_1d(mode), dtype=np.int64))
 
     @property
     def n_states(self) -> int:

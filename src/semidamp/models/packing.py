@@ -4,6 +4,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from semidamp.activity import (
@@ -100,10 +102,9 @@ def activity(valve) -> np.ndarray:
         # 1 + X cos(k psi + theta) = 1 + X cos(theta) cos(k psi) - X sin(theta) sin(k psi)
         head[0] = 2.0
         k = act.order
-        cos, sin = np.zeros(k), np.zeros(k)
-        cos[k - 1] = act.amplitude * np.cos(act.offset)
-        sin[k - 1] = -act.amplitude * np.sin(act.offset)
-        return np.concatenate([head, [k], cos, sin])
+        zeros = [0.0] * (k - 1)
+        return np.array(head + [k] + zeros + [act.amplitude * math.cos(act.offset)]
+                        + zeros + [-act.amplitude * math.sin(act.offset)])
     raise NotCompilable(f"the compiled solver does not know the activity {type(act).__name__}.")
 
 

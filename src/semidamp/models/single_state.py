@@ -17,7 +17,7 @@ import numpy as np
 from semidamp.errors import InputError
 from semidamp.excitation import AbstractExcitation
 from semidamp.models.base import AbstractDamperModel
-from semidamp.models.damper import SCALE_AZIMUTHS, SLOPE_AZIMUTHS
+from semidamp.models.damper import SCALE_AZIMUTHS, SLOPE_AZIMUTHS, quasi_static_drop
 from semidamp.models.packing import relief_of
 from semidamp.params import DamperGeometry, Fluid
 from semidamp.restrictors import require_integrable_at_zero
@@ -30,8 +30,7 @@ _SINGULAR_FLOOR = 1e-8
 
 def quasi_static_pressure(valve: ActiveValve, geometry: DamperGeometry, excitation, psi) -> np.ndarray:
     """Incompressible pressure difference dp = q^-1(A_P dy_P/dt) (paper Eq. 8), in Pa."""
-    q = geometry.piston_area * excitation.velocity(psi)
-    return np.asarray(valve.pressure_drop(q, psi), dtype=float)
+    return quasi_static_drop(valve, geometry, excitation, psi)
 
 
 @dataclass(frozen=True)
@@ -61,7 +60,7 @@ class SingleStateDamper(AbstractDamperModel):
             psi = SCALE_AZIMUTHS
             if self.valve.restrictor.has_pressure_drop:
                 drop = quasi_static_pressure(self.valve, self.geometry, self.excitation, psi)
-                scale, start = float(np.max(np.abs(drop))), float(drop[0])
+                scale, start = float(np.abs(drop).max()), float(drop[0])
                 scale = min(scale, self.geometry.compression_pressure(*self.excitation.stroke(),
                                                                       self.fluid.bulk_modulus))
             else:
