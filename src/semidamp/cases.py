@@ -815,7 +815,7 @@ class CaseFamily:
             if table not in changed:
                 spec[table] = dict(spec.get(table, {}))
                 changed.add(table)
-            spec[table][key] = copy.deepcopy(value)
+            spec[table][key] = value if type(value) in (int, float, bool, str) else copy.deepcopy(value)
         return _build_case(spec, self.base_dir, self.name, self.base, frozenset(changed))
 
     def member(self, mapping: Mapping[str, Any]) -> Case:

@@ -118,7 +118,11 @@ class QuadraticLossLaw(AbstractRestrictor):
 
     def pressure_drop(self, q: ArrayLike) -> np.ndarray:
         q = np.asarray(q, dtype=float)
-        return self.d1 * q + self.d2 * q * np.abs(q)
+        d1 = self.d1
+        turbulent = self.d2 * q * np.abs(q)
+        if type(d1) is float and d1 == 0.0:  # a turbulent orifice: no laminar term to add
+            return turbulent
+        return d1 * q + turbulent
 
     def pressure_drop_derivative(self, q: ArrayLike) -> np.ndarray:
         return self.d1 + 2.0 * self.d2 * np.abs(np.asarray(q, dtype=float))
