@@ -301,3 +301,31 @@ def test_an_extremum_next_to_the_period_s_ends_is_found_to_1e_9_rad(peak):
     assert s.max_force == pytest.approx(1000.0, rel=1e-14)
     assert np.radians(s.azimuth_max_deg) == pytest.approx(peak, abs=1e-9)
     assert np.radians(s.azimuth_min_deg) == pytest.approx((peak + np.pi) % (2 * np.pi), abs=1e-9)
+
+
+def test_damper_summaries_of_many_rows_are_damper_summary_of_each_bit_for_bit():
+    from semidamp.analysis import DamperSummaries, damper_summary
+    from semidamp.solvers.compiled import CompiledShooting
+
+    mapping = {"damper": {"model": "two-chamber", "charge_pressure": 3e6}, "fluid": {"air_fraction": 0.01},
+               "relief": {"max_area": 2e-5, "crack_pressure": 4e6, "full_open_pressure": 8e6},
+               "friction": {"coulomb": 200.0, "viscous": 50.0, "smoothing_velocity": 0.01}}
+    solver = CompiledShooting(rtol=1e-6, tolerance=1e-6)
+    solutions = [solver.solve(sd.load_case(dict(mapping, excitation={"amplitude": a})).model())
+                 for a in (0.004, 0.006)]
+    system = solutions[0].system
+    quad = np.stack([s.outcome.quad for s in solutions])
+    extremes = np.stack([s.outcome.extremes for s in solutions])
+    rows = DamperSummaries.from_quadratures(system, quad, extremes, solver.orders, 8)
+    for r, solution in enumerate(solutions):
+        s = damper_summary(solution.signal_summary(8), solution.model)
+        assert (rows.peak_force[r], rows.max_force[r], rows.min_force[r], rows.work_per_cycle[r]) == (
+            s.peak_force, s.max_force, s.min_force, s.work_per_cycle)
+        assert np.array_equal(rows.cos[r], s.harmonics.cos) and np.array_equal(rows.sin[r], s.harmonics.sin)
+        assert rows.dissipated[r] == s.energy["dissipated"]
+        assert rows.relative_residual[r] == s.energy["relative_residual"]
+        assert rows.finite[r] == np.all(np.isfinite(s.values()))
+    width = 2 * (solver.orders + 1)
+    valve = len(system.harmonic_signals) * width + system.integral_signals.index(system.signal_index("power_valve"))
+    quad[1, valve] = np.nan  # an energy term's integral
+    assert DamperSummaries.from_quadratures(system, quad, extremes, solver.orders, 8).finite.tolist() == [True, False]

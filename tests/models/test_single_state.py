@@ -151,3 +151,23 @@ def test_large_chambers_converge_from_a_guess_bounded_by_compression(chambers):
     same = 2e-5 if chambers == "single-state" else 1e-4
     assert result.summary.peak_force == pytest.approx(marched.summary.peak_force, rel=same)
     assert result.summary.work_per_cycle == pytest.approx(marched.summary.work_per_cycle, rel=same)
+
+
+def test_a_guessed_scale_is_off_beyond_its_factor_and_only_for_a_positive_finite_actual_one():
+    from semidamp.models.base import scale_is_off
+
+    actual = np.array([1.0, 9.9, 10.1, 0.099, np.nan, 0.0, -5.0, np.inf])
+    assert scale_is_off(actual, 1.0, 10.0).tolist() == [False, False, True, True, False, False, False, False]
+
+
+def test_a_damper_whose_guessed_scale_is_far_off_is_solved_again_at_the_actual_one():
+    case = sd.load_case({"activity": {"kind": "harmonic", "order": 1, "amplitude": 0.9999, "phase_deg": 90.0},
+                         "fluid": {"compressibility": 1e-10}})
+    model = case.model()
+    scale, offset, area = model.scale_reference()
+    assert offset == 0.0 and area == model.geometry.piston_area
+    solution = sd.solve(case).solution
+    actual = solution.summary().peak_force / area
+    assert scale / actual > 10.0  # the quasi-static guess: the orbit's peak is 16 times below it
+    # the solution is the rescaled model's: its scale is the first solve's peak, within its accuracy of this one's
+    assert solution.model.scale_reference()[0] == pytest.approx(actual, rel=1e-6)
