@@ -418,3 +418,11 @@ def test_law_messages_word_for_word(make, message):
     with pytest.raises(InputError) as error:
         make()
     assert str(error.value) == message
+
+
+def test_a_restrictor_with_a_changed_parameter_keeps_nothing_packed_for_the_original():
+    from semidamp.models.packing import memo
+
+    slot = SlotValve()
+    memo(slot, "probe", lambda: ("packed",))
+    assert "_packed" not in slot.with_parameter("opening", 0.001).__dict__

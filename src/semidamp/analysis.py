@@ -11,6 +11,7 @@ phase atan2(S, C); ``W_PC = closed integral of F_D dy_P``.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Any
@@ -152,6 +153,13 @@ class Summary:
                                self.harmonics.cos, self.harmonics.sin,
                                [v for v in self.energy.values() if v is not None]])
 
+    def finite(self) -> bool:
+        """Whether every number of :meth:`values` is finite (without building the array)."""
+        scalars = [self.peak_force, self.max_force, self.min_force, self.work_per_cycle,
+                   *(v for v in self.energy.values() if v is not None)]
+        return (all(math.isfinite(v) for v in scalars) and bool(np.isfinite(self.harmonics.cos).all())
+                and bool(np.isfinite(self.harmonics.sin).all()))
+
     def to_dict(self) -> dict[str, Any]:
         return {
             "peak_force": self.peak_force,
@@ -196,8 +204,9 @@ class SignalSummary:
             sin[0] = 0.0
             harmonics[names[index]] = Harmonics(np.arange(orders + 1), cos[: orders + 1], sin[: orders + 1])
         base = len(system.harmonic_signals) * width
-        integrals = {names[index]: float(quad[base + j]) for j, index in enumerate(system.integral_signals)}
-        ext = {names[index]: tuple(float(v) for v in extremes[j]) for j, index in enumerate(system.extreme_signals)}
+        integrated = quad[base: base + len(system.integral_signals)].tolist()  # floats, without a call each
+        integrals = {names[index]: value for index, value in zip(system.integral_signals, integrated, strict=True)}
+        ext = {names[index]: tuple(row) for index, row in zip(system.extreme_signals, extremes.tolist(), strict=True)}
         return cls(harmonics, integrals, ext, solver)
 
     def to_dict(self) -> dict[str, Any]:
@@ -314,10 +323,12 @@ def damper_summary(signals: SignalSummary, model) -> Summary:
 
 
 def _has_static_relief(model) -> bool:
-    from semidamp.models.packing import relief_of
+    from semidamp.models.packing import memo, relief_of
 
     valve = getattr(model, "valve", None)
-    return valve is not None and relief_of(valve.restrictor) is not None
+    if valve is None:
+        return False
+    return memo(valve.restrictor, "has_relief", lambda: (relief_of(valve.restrictor) is not None,))[0]
 
 
 class Analysis:

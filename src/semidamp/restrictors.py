@@ -67,6 +67,7 @@ class AbstractRestrictor(ABC):
         changed = copy.copy(self)
         object.__setattr__(changed, name, value)
         changed.__dict__.pop("_cache", None)
+        changed.__dict__.pop("_packed", None)  # what packing kept for the original (models.packing.memo)
         return changed
 
     def parameter(self, name: str) -> float:

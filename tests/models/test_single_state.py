@@ -157,7 +157,9 @@ def test_a_guessed_scale_is_off_beyond_its_factor_and_only_for_a_positive_finite
     from semidamp.models.base import scale_is_off
 
     actual = np.array([1.0, 9.9, 10.1, 0.099, np.nan, 0.0, -5.0, np.inf])
-    assert scale_is_off(actual, 1.0, 10.0).tolist() == [False, False, True, True, False, False, False, False]
+    expected = [False, False, True, True, False, False, False, False]
+    assert scale_is_off(actual, 1.0, 10.0).tolist() == expected
+    assert [scale_is_off(float(a), 1.0, 10.0) for a in actual] == expected  # one solution's, without NumPy
 
 
 def test_a_damper_whose_guessed_scale_is_far_off_is_solved_again_at_the_actual_one():

@@ -161,6 +161,11 @@ def scale_is_off(actual, guessed, factor: float):
     """Where a state scale ``guessed`` from the inputs is off by more than ``factor`` from the
     ``actual`` one of a solution (a positive finite number; elsewhere the guess is kept): the
     damper models then solve again at the actual scale. Works on arrays, for a batch's rows."""
+    if np.ndim(actual) == 0 and np.ndim(guessed) == 0:  # one solution: no NumPy on scalars
+        actual, guessed = float(actual), float(guessed)
+        if not (math.isfinite(actual) and actual > 0.0):
+            return False
+        return guessed <= 0.0 or max(actual / guessed, guessed / actual) > factor
     actual = np.asarray(actual, dtype=float)
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = np.maximum(actual / guessed, guessed / actual)

@@ -54,6 +54,8 @@ def energy_limit(rtol: float) -> float:
 def energy_closes(residual, dissipated, work, limit):
     """Whether the energy identity closes to ``limit`` with no energy generated (the energy
     checks of :meth:`AbstractPeriodicSolver.check`; on arrays, for a batch's rows)."""
+    if np.ndim(residual) == 0 and np.ndim(dissipated) == 0 and np.ndim(work) == 0 and np.ndim(limit) == 0:
+        return residual <= limit and dissipated >= -limit * max(abs(work), 1e-300)
     return (np.asarray(residual) <= limit) & (np.asarray(dissipated) >= -limit * np.maximum(np.abs(work), 1e-300))
 
 
@@ -172,8 +174,7 @@ class AbstractPeriodicSolver(ABC):
         if not hasattr(solution.model, "excitation"):
             return ""
         summary = solution.summary()
-        values = summary.values()
-        if not np.all(np.isfinite(values)):
+        if not summary.finite():
             return ("the periodic solution holds non-finite numbers: the case is outside what the model can "
                     "represent. Check the valve's opening and the fluid's compressibility.")
         limit = energy_limit(self.rtol)

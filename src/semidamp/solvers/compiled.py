@@ -179,7 +179,7 @@ class CompiledShooting(AbstractPeriodicSolver):
             message = (f"not converged after {outcome.iterations} Newton iterations: periodicity residual "
                        f"{outcome.residual:.2e} > solver.tolerance = {self.tolerance:.1e}. Raise "
                        f"solver.max_iterations (now {self.max_iterations}) or loosen solver.tolerance.")
-        monodromy = outcome.monodromy if np.all(np.isfinite(outcome.monodromy)) else None
+        monodromy = outcome.monodromy if np.isfinite(outcome.monodromy).all() else None
         integrator = "Radau (compiled)" if self.stiff(model.compiled()) else "DOP853 (compiled)"
         return SolverReport(self.name, converged, outcome.iterations, outcome.residual, self.tolerance,
                             outcome.nfev, outcome.iterations, message, int(outcome.out[pr.OUT_NJEV]),
