@@ -43,3 +43,14 @@ def test_the_study_verbs_are_on_the_package():
                    "sweep": {"activity.amplitude": [0.1, 0.2]}})
     assert float(ds["peak_force"].sel({"activity.amplitude": 0.2})) == sd.solve(
         {"activity": {"kind": "harmonic", "order": 2, "amplitude": 0.2}}).peak_force
+
+
+def test_summaries_of_cases_asking_for_different_harmonics_are_refused_before_they_are_solved():
+    import pytest
+
+    cases = [{"output": {"harmonics": 8}}, {"output": {"harmonics": 4}}]
+    with pytest.raises(sd.InputError, match="one output.harmonics for all cases, got 8 and 4"):
+        sd.solve_many(cases, summaries_only=True)
+    few = sd.solve_many([{"output": {"harmonics": 4}}] * 2, summaries_only=True)
+    assert few.harmonics_cos.shape == (2, 5) and few.converged.all()
+    assert len(sd.solve_many([], summaries_only=True)) == 0
