@@ -305,13 +305,15 @@ def main() -> None:
     print("| --- | ---: | ---: | ---: | ---: | ---: |")
     throughput = {}
     for label, batch in (("paper cases", cases), (f"{int(len(grid) ** 0.5)}^2 amplitude-phase grid", grid)):
-        # the mappings themselves: every run builds, checks and packs its cases inside the timing
+        # the mappings themselves: every run builds, checks and packs its cases inside the timing;
+        # a batch of a few cases takes milliseconds, so the median of several runs
         for workers in (1, os.cpu_count() or 1):
             seconds, summary = timed(lambda p=batch, w=workers: sd.solve_many(p, solver, workers=w,
-                                                                             summaries_only=True), 1)
+                                                                             summaries_only=True),
+                                     7 if len(batch) < 1000 else 1)
             rate = len(batch) / seconds
             throughput[(label, workers)] = rate
-            print(f"| {label} | {len(batch)} | {workers} | {seconds:.2f} | {rate:.0f} | {rate * baseline:.0f}x |")
+            print(f"| {label} | {len(batch)} | {workers} | {seconds:.3f} | {rate:.0f} | {rate * baseline:.0f}x |")
     sample = np.random.default_rng(1).choice(len(grid), 8, replace=False)
     grid_refs = [TimeMarching(rtol=1e-12, tolerance=1e-12).solve(sd.load_case(grid[i]).model()).summary(8)
                  for i in sample]

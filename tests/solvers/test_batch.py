@@ -103,3 +103,14 @@ def test_rows_that_break_the_energy_check_are_left_to_the_per_case_finish(monkey
                         summaries_only=True)
     assert not got.converged.any()
     assert all(m.startswith("the energy identity of the solution does not close") for m in got.messages)
+
+
+def test_the_compiled_loop_keeps_one_thread_batch_after_batch():
+    sd.solve_many(grid(2), summaries_only=True)
+    first = batch._loop_thread()
+    again = sd.solve_many(grid(2), summaries_only=True)
+    assert batch._loop_thread() is first and again.converged.all()
+    batch._forget_loop_thread()  # as in a forked child: a new thread, the same results
+    assert batch._loop_thread() is not first
+    assert sd.solve_many(grid(2), summaries_only=True).peak_force.tolist() == again.peak_force.tolist()
+    first.shutdown(wait=True)

@@ -23,8 +23,10 @@ summary; only the others go through the per-case finish.
 from __future__ import annotations
 
 import math
+import os
 import threading
 from collections.abc import Callable, Iterable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -57,6 +59,32 @@ CHUNK = 4
 #: threading layer must not be entered from two threads at once (a sweep's Dask tasks, or
 #: solve_many called from several threads).
 _LOOP_LOCK = threading.Lock()
+
+_LOOP_THREAD: ThreadPoolExecutor | None = None
+
+
+def _loop_thread() -> ThreadPoolExecutor:
+    """The one thread that enters the compiled loops, kept for the process: OpenMP keeps a team
+    of threads per thread that enters a parallel loop, and a new thread each block paid for a
+    new team, about 6 ms (measured on a block of 32 rows: 0.42 ms a row on two threads against
+    0.23 from a thread that stays)."""
+    global _LOOP_THREAD
+    if _LOOP_THREAD is None:
+        with _LOOP_LOCK:
+            if _LOOP_THREAD is None:
+                _LOOP_THREAD = ThreadPoolExecutor(max_workers=1, thread_name_prefix="semidamp-batch")
+    return _LOOP_THREAD
+
+
+def _forget_loop_thread() -> None:
+    """In a forked child: the parent's thread is not there, so the child starts its own."""
+    global _LOOP_THREAD, _LOOP_LOCK
+    _LOOP_THREAD = None
+    _LOOP_LOCK = threading.Lock()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_forget_loop_thread)
 
 
 def first_solver(solver) -> CompiledShooting | None:
@@ -205,7 +233,9 @@ def _run_block(block: _Block, threads: int) -> BlockResult:
     COUNTERS = np.zeros((rows, 4), dtype=np.int64)
     with _LOOP_LOCK:
         previous = nb.get_num_threads()
-        nb.set_num_threads(max(1, min(threads, nb.config.NUMBA_NUM_THREADS)))
+        # no more threads than chunks: a thread with nothing to do still joins the loop's closing
+        # barrier, and waking it (an idle core of a virtual machine) cost up to 4 ms a block
+        nb.set_num_threads(max(1, min(threads, nb.config.NUMBA_NUM_THREADS, -(-rows // CHUNK))))
         # dynamic scheduling, one chunk of CHUNK rows at a time: with the default static split
         # a thread slowed down (the Python thread packing the next block shares its core) holds
         # up the whole block while the other has finished its half
@@ -242,7 +272,7 @@ def solve_batch(items: Iterable[tuple], threads: int, done: Callable[[int, objec
     finished rows as :class:`SummaryRows` (see :func:`summary_rows`) instead of solutions
     through ``done``."""
     pending: dict[tuple, _Block] = {}
-    running: list = []  # the block in the compiled loop now: (thread, block, result)
+    running: list = []  # the block in the compiled loop now: (future, block)
 
     def finish(block: _Block, result: BlockResult) -> None:
         handled = np.zeros(len(block.rows), dtype=bool)
@@ -266,27 +296,14 @@ def solve_batch(items: Iterable[tuple], threads: int, done: Callable[[int, objec
     def collect() -> tuple[_Block, BlockResult] | None:
         if not running:
             return None
-        thread, block, result = running.pop()
-        thread.join()
-        if "error" in result:
-            raise result["error"]
-        return block, result["outcomes"]
+        future, block = running.pop()
+        return block, future.result()  # (re-raises what the compiled loop raised)
 
     def launch(block: _Block | None) -> None:
         """Start ``block`` in the compiled loop, then finish the one before it meanwhile."""
         previous = collect()
         if block is not None:
-            result: dict = {}
-
-            def run() -> None:
-                try:
-                    result["outcomes"] = _run_block(block, threads)
-                except BaseException as exc:  # noqa: BLE001 - re-raised in the caller's thread
-                    result["error"] = exc
-
-            thread = threading.Thread(target=run, daemon=True)
-            thread.start()
-            running.append((thread, block, result))
+            running.append((_loop_thread().submit(_run_block, block, threads), block))
         if previous is not None:
             finish(*previous)
 
