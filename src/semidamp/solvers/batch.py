@@ -114,25 +114,6 @@ class _Block:
 
 
 @dataclass
-class BlockResult:
-    """What one compiled call returns for a block: one row per case."""
-
-    periodic_state: np.ndarray
-    periodic_mode: np.ndarray
-    monodromy: np.ndarray
-    quad: np.ndarray
-    extremes: np.ndarray
-    out: np.ndarray
-    counters: np.ndarray
-
-    def outcome(self, r: int) -> CompiledOutcome:
-        """Row ``r`` as the outcome of a single compiled solve."""
-        return CompiledOutcome(self.periodic_state[r].copy(), self.periodic_mode[r].copy(), self.monodromy[r].copy(),
-                               self.quad[r].copy(), self.extremes[r].copy(), self.out[r].copy(),
-                               self.counters[r].copy())
-
-
-@dataclass
 class SummaryRows:
     """Summaries of some rows of a block, found together: ``indices`` are the cases' numbers in
     the batch; ``summaries`` has their harmonics up to the order asked for."""
@@ -155,7 +136,7 @@ def _finished_plainly(solver) -> bool:
     return kind.finish is AbstractPeriodicSolver.finish and kind.check is AbstractPeriodicSolver.check
 
 
-def summary_rows(block: _Block, result: BlockResult, orders: int) -> tuple[np.ndarray, SummaryRows | None]:
+def summary_rows(block: _Block, result: CompiledOutcome, orders: int) -> tuple[np.ndarray, SummaryRows | None]:
     """(which rows, summaries of those rows): the rows of ``block`` whose solve ends with the
     compiled call, i.e. :meth:`AbstractPeriodicSolver.finish` would keep the first solution as
     it is (converged, the pressure scale within RESCALE_FACTOR, its checks passed), summarized
@@ -202,8 +183,8 @@ def summary_rows(block: _Block, result: BlockResult, orders: int) -> tuple[np.nd
     return keep, SummaryRows(indices, picked, residual[taken], iterations, nfev, messages)
 
 
-def _run_block(block: _Block, threads: int) -> BlockResult:
-    """Solve one block's rows in one compiled call."""
+def _run_block(block: _Block, threads: int) -> CompiledOutcome:
+    """Solve one block's rows in one compiled call: their outcome, every array with a leading row axis."""
     compiled = block.compiled
     first = block.rows[0][2]
     n, rows = first.n_states, len(block.rows)
@@ -233,8 +214,8 @@ def _run_block(block: _Block, threads: int) -> BlockResult:
     COUNTERS = np.zeros((rows, 4), dtype=np.int64)
     with _LOOP_LOCK:
         previous = nb.get_num_threads()
-        # no more threads than chunks: a thread with nothing to do still joins the loop's closing
-        # barrier, and waking it (an idle core of a virtual machine) cost up to 4 ms a block
+        # no more threads than chunks: a thread with nothing to do would still be woken for the
+        # loop and wait at its closing barrier (a block of one row: the optimiser's, a mixed batch's)
         nb.set_num_threads(max(1, min(threads, nb.config.NUMBA_NUM_THREADS, -(-rows // CHUNK))))
         # dynamic scheduling, one chunk of CHUNK rows at a time: with the default static split
         # a thread slowed down (the Python thread packing the next block shares its core) holds
@@ -247,7 +228,7 @@ def _run_block(block: _Block, threads: int) -> BlockResult:
         finally:
             nb.set_parallel_chunksize(previous_chunk)
             nb.set_num_threads(previous)
-    return BlockResult(X_OUT, MODE_OUT, MONODROMY, QUAD, EXTREMES, OUT, COUNTERS)
+    return CompiledOutcome(X_OUT, MODE_OUT, MONODROMY, QUAD, EXTREMES, OUT, COUNTERS)
 
 
 class SummaryConsumer(Protocol):
@@ -274,7 +255,7 @@ def solve_batch(items: Iterable[tuple], threads: int, done: Callable[[int, objec
     pending: dict[tuple, _Block] = {}
     running: list = []  # the block in the compiled loop now: (future, block)
 
-    def finish(block: _Block, result: BlockResult) -> None:
+    def finish(block: _Block, result: CompiledOutcome) -> None:
         handled = np.zeros(len(block.rows), dtype=bool)
         if summaries is not None:
             handled, rows = summary_rows(block, result, summaries.orders)
@@ -282,7 +263,7 @@ def solve_batch(items: Iterable[tuple], threads: int, done: Callable[[int, objec
                 summaries.add(rows)
         for r in np.flatnonzero(~handled):
             index, model, system, solver = block.rows[r]
-            outcome = result.outcome(r)
+            outcome = result.row(r)
             try:
                 solution = CompiledSolution(model, block.compiled.report(outcome, model), system, outcome,
                                             block.compiled)
@@ -293,7 +274,7 @@ def solve_batch(items: Iterable[tuple], threads: int, done: Callable[[int, objec
                 solution = exc
             done(index, solution)
 
-    def collect() -> tuple[_Block, BlockResult] | None:
+    def collect() -> tuple[_Block, CompiledOutcome] | None:
         if not running:
             return None
         future, block = running.pop()

@@ -9,7 +9,7 @@ any azimuths are integrated from the periodic state on demand, on the same path.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -58,6 +58,10 @@ class CompiledOutcome:
     extremes: np.ndarray
     out: np.ndarray
     counters: np.ndarray  # accepted steps, rejected steps, landing trials, extremum refinements
+
+    def row(self, r: int) -> CompiledOutcome:
+        """Case ``r`` of a batch's outcome (every array with a leading row axis, one row per case)."""
+        return CompiledOutcome(*(getattr(self, f.name)[r].copy() for f in fields(self)))
 
     @property
     def status(self) -> int:
