@@ -16,6 +16,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from semidamp.analysis import ENERGY_SIGNALS
 from semidamp.errors import InputError
 from semidamp.excitation import AbstractExcitation
 from semidamp.models import damper_kernel as dk
@@ -394,9 +395,7 @@ class HydraulicDamper(KernelModel, AbstractDamperModel):
     def energy_terms(self, outputs):
         """Powers (W) of every dissipating element (and the single-state model's stored term)."""
         omega = self.angular_frequency
-        names = {"valve": "power_valve", "relief": "power_relief", "leakage": "power_leakage",
-                 "check_valves": "power_check", "friction": "power_friction", "stored": "power_stored"}
-        return {key: outputs[name] * omega for key, name in names.items()}
+        return {key: outputs[name] * omega for key, name in ENERGY_SIGNALS.items()}
 
     def scale_reference(self) -> tuple[float, float, float]:
         return self._dp_scale, (self.friction.coulomb if self.friction else 0.0), self.geometry.piston_area

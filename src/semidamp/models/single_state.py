@@ -28,11 +28,6 @@ from semidamp.valve import ActiveValve
 _SINGULAR_FLOOR = 1e-8
 
 
-def quasi_static_pressure(valve: ActiveValve, geometry: DamperGeometry, excitation, psi) -> np.ndarray:
-    """Incompressible pressure difference dp = q^-1(A_P dy_P/dt) (paper Eq. 8), in Pa."""
-    return quasi_static_drop(valve, geometry, excitation, psi)
-
-
 @dataclass(frozen=True)
 class SingleStateDamper(AbstractDamperModel):
     """Compressible single-state damper, state x = [dp] in Pa (Eq. 16)."""
@@ -59,7 +54,7 @@ class SingleStateDamper(AbstractDamperModel):
         if scale is None:
             psi = SCALE_AZIMUTHS
             if self.valve.restrictor.has_pressure_drop:
-                drop = quasi_static_pressure(self.valve, self.geometry, self.excitation, psi)
+                drop = quasi_static_drop(self.valve, self.geometry, self.excitation, psi)
                 scale, start = float(np.abs(drop).max()), float(drop[0])
                 scale = min(scale, self.geometry.compression_pressure(*self.excitation.stroke(),
                                                                       self.fluid.bulk_modulus))
@@ -150,7 +145,7 @@ class SingleStateDamper(AbstractDamperModel):
     def initial_state(self):
         if not self.valve.restrictor.has_pressure_drop:
             return np.zeros(1)
-        guess = quasi_static_pressure(self.valve, self.geometry, self.excitation, 0.0)
+        guess = quasi_static_drop(self.valve, self.geometry, self.excitation, 0.0)
         # bounded by the scale: where compression limits the pressure the quasi-static one is far off
         return np.atleast_1d(np.clip(guess, -self._scale, self._scale)).astype(float)
 
