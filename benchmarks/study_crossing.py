@@ -16,6 +16,13 @@ NumPy model of Eq. 16 (independent of semidamp's compiled path):
    whose stability interval on the negative real axis is beta needs about S / beta steps a
    period (DOP853: beta about 6, 12 evaluations a step), whatever its order or tolerance;
    against the attempts DOP853 made in 1.
+6. the departure from the crossing, 30 degrees of it, integrated in psi and in
+   sigma = sqrt(psi - psi_c) (psi = psi_c + sigma^2, d dp / d sigma = 2 sigma f: smooth in sigma
+   where dp grows like psi - psi_c with a (psi - psi_c)^(3/2) term), DOP853 from dp = 0 at
+   the crossing: evaluations and the error at the stretch's end against rtol 1e-13. On the
+   3R case the crossing sits on the reversal (dp grows like (psi - psi_c)^2, no corner); on
+   the soft passive case of benchmarks/bench_periodic.py (orifice 3.5 mm, 50 beta0) it lags
+   the reversal and the corner is there.
 """
 
 from __future__ import annotations
@@ -28,6 +35,7 @@ from scipy.integrate import solve_ivp
 import semidamp as sd
 
 CASE = {"activity": {"kind": "harmonic", "order": 3, "amplitude": 0.25, "phase_deg": 36.0}}
+SOFT = {"valve": {"kind": "orifice", "diameter": 0.0035}, "fluid": {"compressibility": 50 * 1.39e-9}}
 
 
 def main() -> None:
@@ -88,6 +96,43 @@ def main() -> None:
     print(f"5. stiffness integral over the period: {total:.0f}, {total / 6:.0f} steps' worth at DOP853's stability "
           f"interval of about 6 ({12 * total / 6:.0f} evaluations); in 1. DOP853 made {attempts:.0f} step attempts "
           f"({steps.size} accepted)")
+
+    print("6. the departure from the crossing, 30 deg of it, DOP853 in psi and in sigma = sqrt(psi - psi_c):")
+    for name, mapping in (("3R case", CASE), ("soft passive case", SOFT)):
+        departure(name, mapping)
+
+
+def departure(name: str, mapping: dict) -> None:
+    """Item 6 on one case: from dp = 0 at its first crossing, 30 degrees on."""
+    case = sd.load_case(mapping)
+    model = case.model()
+    x0 = np.atleast_1d(sd.solve(case).solution.periodic_state)
+    scale = float(model.state_scale()[0])
+
+    def f(psi, x):
+        return model.rhs(psi, np.atleast_1d(x))
+
+    def crossing(t, x):
+        return x[0]
+
+    crossing.terminal = True
+    to_crossing = solve_ivp(f, (0.0, 2 * math.pi), x0, method="DOP853", rtol=1e-13, atol=1e-13 * scale,
+                            events=crossing)
+    psi_c = float(to_crossing.t_events[0][0])
+    span = math.radians(30.0)
+    end = solve_ivp(f, (psi_c, psi_c + span), [0.0], method="DOP853", rtol=1e-13, atol=1e-13 * scale).y[0, -1]
+    slope = abs(float(f(psi_c, [0.0])[0])) * span / scale
+    print(f"   {name}: crossing at {math.degrees(psi_c):.4f} deg, |d dp / d psi| there x 30 deg = {slope:.1e} "
+          "of the scale")
+
+    def in_sigma(sigma, x):
+        return 2.0 * sigma * f(psi_c + sigma * sigma, x)
+
+    for rtol in (1e-4, 1e-6, 1e-8):
+        by_psi = solve_ivp(f, (psi_c, psi_c + span), [0.0], method="DOP853", rtol=rtol, atol=rtol * scale)
+        by_sigma = solve_ivp(in_sigma, (0.0, math.sqrt(span)), [0.0], method="DOP853", rtol=rtol, atol=rtol * scale)
+        print(f"     rtol {rtol:.0e}: in psi {by_psi.nfev} evaluations, error {abs(by_psi.y[0, -1] - end) / scale:.1e}"
+              f" of the scale; in sigma {by_sigma.nfev}, error {abs(by_sigma.y[0, -1] - end) / scale:.1e}")
 
 
 if __name__ == "__main__":
