@@ -119,3 +119,67 @@ def test_solvers_handle_any_number_of_states(solver):
     h = Analysis(solution, orders=3).harmonics
     assert h.cos[1] == pytest.approx(z.real, abs=1e-9)
     assert h.sin[1] == pytest.approx(-z.imag, abs=1e-9)
+
+
+# Two-chamber dampers with well-damped relief poppets whose orbits keep one poppet (or both)
+# seated all cycle; found by cross-checking DOP853 against Radau over random cases.
+HELD_POPPETS = {
+    "both seated, friction": {
+        "activity": {"kind": "harmonic", "order": 2, "amplitude": 0.334, "phase_deg": 2.1},
+        "relief": {"model": "dynamic", "max_area": 3e-05, "crack_pressure": 3e6, "full_open_pressure": 3.6e6,
+                   "mass": 0.004, "seat_diameter": 0.006, "damping_ratio": 4.0},
+        "damper": {"model": "two-chamber", "charge_pressure": 3e6},
+        "friction": {"coulomb": 200.0, "viscous": 0.0, "smoothing_velocity": 0.01}},
+    "one seated, one lifting": {
+        "activity": {"kind": "harmonic", "order": 1, "amplitude": 0.496, "phase_deg": 293.9},
+        "relief": {"model": "dynamic", "max_area": 3e-05, "crack_pressure": 4e6, "full_open_pressure": 4.8e6,
+                   "mass": 0.001, "seat_diameter": 0.006, "damping_ratio": 4.0},
+        "damper": {"model": "two-chamber", "charge_pressure": 3e6}},
+}
+
+
+@pytest.mark.parametrize("name", list(HELD_POPPETS))
+def test_newton_leaves_a_poppet_its_mode_holds_on_the_seat(name):
+    """A seated poppet's lift is held by its mode, yet acts on the relief's flow area, so a
+    Newton step can use it as a free parameter of the orbit. It did: on the first case Radau
+    found an orbit with poppet a held open on its seat at 91 % of its lift (peak force 1126 N
+    against 9405 N) and SciPy's shooting one 0.2 % off with both lifts at -3.6e-7 m; on the
+    second Radau's rounding moved the held lift by 4e-30 m, enough to lose it, and W_PC came out
+    2.5 % low. Every shooting solver now agrees with marching (no Newton step), and a lift that
+    is seated all cycle stays at zero."""
+    from semidamp.solvers.compiled import CompiledShooting
+
+    model = sd.load_case(HELD_POPPETS[name]).model()
+    reference = TimeMarching(rtol=1e-8, tolerance=1e-8, integrator="Radau").solve(model).summary(8)
+    solvers = [CompiledShooting(rtol=1e-9, tolerance=1e-9, integrator=kind) for kind in ("DOP853", "Radau")]
+    if name == "both seated, friction":
+        solvers.append(Shooting(rtol=1e-8, tolerance=1e-8))
+    lift_scale = model.state_scale()[2]
+    for solver in solvers:
+        solution = solver.solve(model)
+        summary = solution.summary(8)
+        assert summary.peak_force == pytest.approx(reference.peak_force, rel=1e-6), solver.name
+        assert summary.work_per_cycle == pytest.approx(reference.work_per_cycle, rel=1e-6), solver.name
+        gap = np.hypot(summary.harmonics.cos - reference.harmonics.cos, summary.harmonics.sin - reference.harmonics.sin)
+        assert np.max(gap) <= 1e-6 * reference.peak_force, solver.name
+        if name == "both seated, friction":
+            assert np.all(np.abs(solution.state(0.0)[2:]) <= 1e-12 * lift_scale), solver.name
+
+
+def test_a_held_state_gets_no_newton_step():
+    """The SciPy shooting's step: a state whose monodromy row is e_i (held by its mode over the
+    period) is not moved even where it acts on the others (its column); without the mask the
+    least-squares step would use it."""
+    from semidamp.solvers.shooting import held_states, newton_step
+
+    monodromy = np.array([[0.5, 0.3], [0.0, 1.0]])  # state 1 held, acting on state 0
+    gap = np.array([1.0, 0.0])
+    scale = np.ones(2)
+    no_invariants = np.zeros(0)
+    held = held_states(monodromy, scale, 1e-12)
+    assert held.tolist() == [False, True]
+    free = newton_step(monodromy, gap, no_invariants, np.zeros((0, 2)), scale, no_invariants)
+    kept = newton_step(monodromy, gap, no_invariants, np.zeros((0, 2)), scale, no_invariants, held)
+    assert abs(free[1]) > 0.1
+    assert kept[1] == 0.0
+    assert kept[0] == pytest.approx(2.0)  # (0.5 - 1) dx0 = -1

@@ -162,27 +162,45 @@ def lstsq_small(a, b):
     return x
 
 
+@nb.njit(**INNER)
+def held_state(monodromy, xscale, i, tol):
+    """Is state i held over the window: its row of the monodromy matrix e_i (within ``tol``,
+    scaled), so that no start state changes where it ends? A mode can hold a state (a seated
+    or stopped poppet's lift, a saturated actuator). The state may still act on the others (a
+    lift on the relief's flow area), and Newton would then move it as a free parameter of the
+    orbit: measured, Radau found an orbit of a poppet held open on its seat, 0.4 of the true
+    peak force. The window map cannot set such a state, so its Newton step is zero."""
+    for j in range(xscale.size):
+        if abs(monodromy[i, j] - (1.0 if i == j else 0.0)) * xscale[j] / xscale[i] > tol:
+            return False
+    return True
+
+
 @nb.njit(**ALLOCATING)
-def newton_step(monodromy, gap, inv_residual, inv_grad, xscale, inv_scale):
+def newton_step(monodromy, gap, inv_residual, inv_grad, xscale, inv_scale, held):
     """The Newton step dx of the window map: (M - I) dx = -G with the invariants'
     linearisation C dx = -r appended, in scaled variables, by least squares (M - I is
-    singular along a conserved quantity; the invariant rows fix that direction)."""
+    singular along a conserved quantity; the invariant rows fix that direction). States
+    ``held`` (nonzero) by their mode over the whole window are not unknowns: their step is 0."""
     n = gap.size
     m = inv_residual.size
     system = np.zeros((n + m, n))
     rhs = np.zeros(n + m)
     for i in range(n):
         for j in range(n):
-            system[i, j] = (monodromy[i, j] - (1.0 if i == j else 0.0)) * xscale[j] / xscale[i]
+            if held[j] == 0:
+                system[i, j] = (monodromy[i, j] - (1.0 if i == j else 0.0)) * xscale[j] / xscale[i]
         rhs[i] = -gap[i] / xscale[i]
     for i in range(m):
         for j in range(n):
-            system[n + i, j] = inv_grad[i, j] * xscale[j] / inv_scale[i]
+            if held[j] == 0:
+                system[n + i, j] = inv_grad[i, j] * xscale[j] / inv_scale[i]
         rhs[n + i] = -inv_residual[i] / inv_scale[i]
     solution = lstsq_small(system, rhs)
     step = np.zeros(n)
     for j in range(n):
-        step[j] = solution[j] * xscale[j]
+        if held[j] == 0:
+            step[j] = solution[j] * xscale[j]
     return step
 
 
@@ -290,6 +308,7 @@ def solve_one(integrate, rhs, jac, signals, switches, transition, invariants, bo
     work = np.zeros(n)
     xw = np.zeros(n)
     work_gap = np.zeros(n)
+    held = np.zeros(n, dtype=np.int64)
     mw = mode.copy()
     residual = math.inf
     iterations = 0
@@ -329,7 +348,9 @@ def solve_one(integrate, rhs, jac, signals, switches, transition, invariants, bo
             _invariants_at(invariants, psi_w, x, mode, p, xscale, inv_r, inv_grad, work, inv_r2)
             for i in range(n_inv):
                 residual = max(residual, abs(inv_r[i]) / inv_scale[i])
-        step = newton_step(monodromy, gap, inv_r, inv_grad, xscale, inv_scale)
+        for i in range(n):
+            held[i] = 1 if held_state(monodromy, xscale, i, 1e-12) else 0
+        step = newton_step(monodromy, gap, inv_r, inv_grad, xscale, inv_scale, held)
         distance = 0.0  # Newton's estimate of the distance to the orbit
         for i in range(n):
             distance = max(distance, abs(step[i]) / xscale[i])
@@ -343,6 +364,20 @@ def solve_one(integrate, rhs, jac, signals, switches, transition, invariants, bo
                     x[i] += step[i]
                 continue
             break
+        changed = False
+        for i in range(mode.size):
+            if mw[i] != mode[i]:
+                changed = True
+        if changed:
+            # the window ended in other modes than it began: its end state is the one that
+            # agrees with those modes (a seated poppet at zero lift), while the Newton update
+            # of its start would pair the new modes with a state made for the old ones
+            for i in range(n):
+                x[i] = xw[i]
+            for i in range(mode.size):
+                mode[i] = mw[i]
+            cf[CF_H0] = info[INFO_H]
+            continue
         # Newton converges quadratically down to the integrator's noise (the period's map
         # is smooth only to about rtol): a residual that stops falling has reached it
         if residual < 0.5 * best or residual > 1e3 * tolerance:

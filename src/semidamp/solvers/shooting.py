@@ -20,15 +20,27 @@ from semidamp.solution import PeriodicSolution, SolverReport, floquet_multiplier
 from semidamp.solvers.base import AbstractPeriodicSolver
 
 
-def newton_step(monodromy, gap, residual, gradient, scale, invariant_scale) -> np.ndarray:
-    """(M - I) dx = -G and C dx = -r in scaled variables, by least squares."""
+def held_states(monodromy: np.ndarray, scale: np.ndarray, tol: float) -> np.ndarray:
+    """The states a mode held over the period (a seated or stopped poppet's lift, a saturated
+    actuator): their monodromy row is e_i within ``tol`` (scaled). See
+    :func:`semidamp.solvers.periodic.held_state`."""
+    off = np.abs(monodromy - np.eye(scale.size)) * scale[None, :] / scale[:, None]
+    return np.all(off <= tol, axis=1)
+
+
+def newton_step(monodromy, gap, residual, gradient, scale, invariant_scale, held=None) -> np.ndarray:
+    """(M - I) dx = -G and C dx = -r in scaled variables, by least squares; the ``held``
+    states (a mode holds them) are not unknowns: their step is 0."""
     n = gap.size
+    free = np.ones(n, dtype=bool) if held is None else ~np.asarray(held, dtype=bool)
     system = (monodromy - np.eye(n)) * scale[None, :] / scale[:, None]
     rhs = -gap / scale
     if residual.size:
         system = np.vstack([system, gradient * scale[None, :] / invariant_scale[:, None]])
         rhs = np.concatenate([rhs, -residual / invariant_scale])
-    return np.linalg.lstsq(system, rhs, rcond=None)[0] * scale
+    step = np.zeros(n)
+    step[free] = np.linalg.lstsq(system[:, free], rhs, rcond=None)[0] * scale[free]
+    return step
 
 
 @dataclass(frozen=True)
@@ -111,13 +123,18 @@ class Shooting(AbstractPeriodicSolver):
                     residual = max(residual, float(np.max(np.abs(invariants) / model.invariant_scale())))
                 if residual <= self.tolerance:
                     break
+                if result.mode_end is not None and np.any(result.mode_end != mode):
+                    # other modes at the end than at the start: continue from the end, whose
+                    # state agrees with them (see semidamp.solvers.periodic.solve_one)
+                    x, mode = x_end.copy(), result.mode_end.copy()
+                    continue
                 gradient = model.invariant_gradient(0.0, x, mode) if invariants.size else np.empty((0, n))
-                step = newton_step(monodromy, g, invariants, gradient, scale, model.invariant_scale())
+                # differences of the period map give a held state's row to rounding only
+                held = held_states(monodromy, scale, 1e-6 if hybrid else 1e-12)
+                step = newton_step(monodromy, g, invariants, gradient, scale, model.invariant_scale(), held)
                 # Limit the step to the state scale: far from the orbit Newton can overshoot.
                 limit = np.max(np.abs(step) / scale)
                 x = x + (step if limit <= 1.0 else step / limit)
-                if result.mode_end is not None:
-                    mode = result.mode_end.copy()
         except ConvergenceError as exc:
             report = SolverReport(self.name, False, iteration, residual, self.tolerance, nfev,
                                   iteration, str(exc), njev, method, status="not-converged")
