@@ -225,3 +225,25 @@ def test_an_overdamped_poppet_is_as_stiff_as_its_fast_eigenvalue_and_auto_integr
         assert model.compiled().stiffness == pytest.approx(per_rad * expected)
     assert per_rad < STIFF_THRESHOLD < model.compiled().stiffness
     assert sd.solve(dict(base, relief=dict(poppets, damping_ratio=4.0))).solution.report.integrator.startswith("Radau")
+
+
+def test_the_peak_is_found_after_a_poppet_cracks():
+    """The force overshoots when a light relief poppet cracks and then rings on a plateau a few
+    newtons lower. The step that ended on the crack had run its stages on past it in the old
+    mode, and their values set an estimate of the extreme above the true peak: the steps within
+    1 % of the true one were not refined, and DOP853 reported 14438.9 N against 14442.9 N."""
+    case = {"activity": {"kind": "harmonic", "order": 4, "amplitude": 0.489, "phase_deg": 221.0},
+            "relief": {"model": "dynamic", "max_area": 3e-05, "crack_pressure": 4e6, "full_open_pressure": 4.8e6,
+                       "mass": 0.001, "seat_diameter": 0.006, "damping_ratio": 4.0},
+            "damper": {"model": "two-chamber", "charge_pressure": 3e6},
+            "friction": {"coulomb": 50.0, "viscous": 0.0, "smoothing_velocity": 0.01}}
+    model = sd.load_case(case).model()
+    peaks = {}
+    for integrator in ("DOP853", "Radau"):
+        solution = CompiledShooting(rtol=1e-9, tolerance=1e-9, integrator=integrator).solve(model)
+        peaks[integrator] = solution.summary(8).peak_force
+        psi = np.linspace(0.0, 2 * np.pi, 40_001)
+        sampled = np.max(np.abs(solution.outputs(psi)["force"]))
+        assert sampled <= peaks[integrator] * (1 + 1e-9)
+        assert sampled >= peaks[integrator] * (1 - 1e-5)  # a 0.01 deg grid next to a sharp peak
+    assert peaks["DOP853"] == pytest.approx(peaks["Radau"], rel=1e-8)

@@ -732,7 +732,11 @@ def _track_extremes(signals, psi, c0, s0, x, x_start, psi_start, h, theta_end, K
             j = ext_harm[e]
             if j >= 0:  # the value at every stage is the order-0 integrand of the quadrature
                 for st in range(1, n_stages):
-                    estimate = max(estimate, sign * QI[st, j * width])
+                    # not the stages past the part taken of a step that ended on a switch: they
+                    # run on in the old mode (measured: a poppet past its seat gave an estimate
+                    # above the true peak, and the steps within 1 % of the true one went unrefined)
+                    if C[st] <= theta_end:
+                        estimate = max(estimate, sign * QI[st, j * width])
             base = (e * 2 + sense) * SLOTS
             weakest = base
             for r in range(base + 1, base + SLOTS):
