@@ -121,6 +121,26 @@ def test_a_binding_rate_limit_moves_the_valve_at_plus_and_minus_the_rate():
     assert 0.05 < result.summary.actuator_saturated_fraction < 0.5
 
 
+def test_a_second_order_actuator_leaves_its_rate_limit_without_chattering():
+    """Leaving the rate limit puts a second-order actuator exactly on it (its rate held at the
+    limit), where its entry switch read 0 and put it back at once: more than 10,000 mode changes
+    a period, and no solution, on a 3R schedule that the limit binds most of the cycle."""
+    rate = 5.0
+    case = {"activity": {"kind": "harmonic", "order": 3, "amplitude": 0.294, "phase_deg": 16.4},
+            "actuator": {"kind": "second-order", "natural_frequency": 20.0, "damping_ratio": 0.7, "rate_limit": rate}}
+    peaks = []
+    for integrator in ("DOP853", "Radau"):
+        result = sd.solve(dict(case, solver={"integrator": integrator}))
+        assert result.solution.report.events <= 20
+        g = result.grid(7201)
+        slope = np.gradient(g["opening"], g["azimuth"]) * 2 * np.pi * 3.0  # per second
+        assert np.max(slope) == pytest.approx(rate, rel=1e-3)
+        assert np.min(slope) == pytest.approx(-rate, rel=1e-3)
+        assert 0.5 < result.summary.actuator_saturated_fraction < 1.0
+        peaks.append(result.summary.peak_force)
+    assert peaks[0] == pytest.approx(peaks[1], rel=1e-7)
+
+
 def test_a_fast_actuator_recovers_the_ideal_valve():
     ideal = sd.solve({"activity": T1}).summary
     gaps = []

@@ -60,6 +60,11 @@ SWITCH_NAMES = ("pressure difference crosses zero", "relief cracks (dp > 0)", "r
 #: A free poppet seats when x < -SEAT_MARGIN x_max: the margin keeps a poppet that has just
 #: lifted off (x = 0) from counting as seated again.
 SEAT_MARGIN = 1e-12
+#: A free actuator enters a rate limit or a stop only past it by ACT_MARGIN (of the limit, in
+#: normalized opening): one that has just left it sits exactly on it (its rate held at the
+#: limit, its opening at the stop), and without the margin the switch read 0 there and put
+#: it back at once, again and again (measured: more than 10,000 mode changes a period).
+ACT_MARGIN = 1e-12
 
 # ----------------------------------------------------------------------------- signals
 (S_FORCE, S_DISPLACEMENT, S_VELOCITY, S_VALVE, S_DP, S_P1, S_P2, S_Q_PISTON, S_Q_VALVE, S_Q_RELIEF, S_Q_LEAK,
@@ -533,8 +538,8 @@ def core_switches(psi, c, s, x, mode, p, g):
                 if math.isfinite(limit):
                     g[SW_ACT] = 1.0 - w * (command - x[i]) / limit
                     g[SW_ACT + 1] = 1.0 + w * (command - x[i]) / limit
-                g[SW_ACT + 2] = x[i] - lo
-                g[SW_ACT + 3] = hi - x[i]
+                g[SW_ACT + 2] = x[i] - lo + ACT_MARGIN
+                g[SW_ACT + 3] = hi - x[i] + ACT_MARGIN
             elif m == AT_MIN:
                 g[SW_ACT + 2] = lo - command
             else:
@@ -543,10 +548,10 @@ def core_switches(psi, c, s, x, mode, p, g):
             accel = (command - x[i]) - 2.0 * p[H_ACT_Z] * x[i + 1] / w
             if m == ACT_FREE:
                 if math.isfinite(limit):
-                    g[SW_ACT] = 1.0 - x[i + 1] / limit
-                    g[SW_ACT + 1] = 1.0 + x[i + 1] / limit
-                g[SW_ACT + 2] = x[i] - lo
-                g[SW_ACT + 3] = hi - x[i]
+                    g[SW_ACT] = 1.0 + ACT_MARGIN - x[i + 1] / limit
+                    g[SW_ACT + 1] = 1.0 + ACT_MARGIN + x[i + 1] / limit
+                g[SW_ACT + 2] = x[i] - lo + ACT_MARGIN
+                g[SW_ACT + 3] = hi - x[i] + ACT_MARGIN
             elif m == RATE_UP:
                 g[SW_ACT] = accel
                 g[SW_ACT + 3] = hi - x[i]
