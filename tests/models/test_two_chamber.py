@@ -119,6 +119,18 @@ def test_check_valves_keep_a_low_charged_damper_from_the_floor():
     assert marched.summary(8).peak_force == pytest.approx(s.peak_force, rel=1e-6)
 
 
+def test_check_valves_whose_shut_orbits_stall_at_the_integrators_noise_still_find_their_mass():
+    """Finding the replenished mass solves orbits with the valves shut at rtol = tolerance =
+    1e-10; on this plain case Newton stalled at 2.5e-10 and the case could not be built. Those
+    solves now take the second, tighter integration that ``auto`` takes."""
+    case = {"activity": {"kind": "harmonic", "order": 2, "amplitude": 0.118, "phase_deg": 98.7},
+            "damper": {"model": "two-chamber", "charge_pressure": 2e6},
+            "replenishment": {"pressure": 1e6, "crack_pressure": 2e4, "area": 2e-5}}
+    s = sd.solve(case).summary
+    assert s.chamber_pressure_min == pytest.approx(1e6 - 2e4, rel=1e-8)
+    assert s.energy["relative_residual"] < 1e-8
+
+
 def test_a_charge_above_what_the_valves_need_keeps_its_mass():
     case = {"damper": {"model": "two-chamber", "charge_pressure": 3e6},
             "replenishment": {"pressure": 0.5e6, "crack_pressure": 2e4, "area": 1e-4}}

@@ -327,11 +327,14 @@ class HydraulicDamper(KernelModel, AbstractDamperModel):
         """
         from scipy.optimize import brentq
 
-        from semidamp.solvers.compiled import CompiledShooting
+        from semidamp.solvers.auto import AutoSolver
 
         r, fl = self.replenishment, self.fluid
         target = r.pressure - r.crack_pressure
-        solver = CompiledShooting(rtol=1e-10, tolerance=1e-10, raise_on_failure=False)
+        # auto: where Newton stalls at the integrator's noise it solves once more at rtol / 10
+        # (measured: plain two-chamber cases with check valves stalled at 1.7-4 x 1e-10 and
+        # could not be built)
+        solver = AutoSolver(rtol=1e-10, tolerance=1e-10, raise_on_failure=False)
 
         def margin(charge: float) -> float:
             """Lowest chamber pressure over the orbit charged at ``charge``, minus target
