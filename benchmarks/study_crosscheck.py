@@ -1,0 +1,116 @@
+"""The compiled integrators against each other on random real dampers.
+
+Run as ``python benchmarks/study_crosscheck.py [--seed N] [--seconds S]``. It draws cases of
+the real damper (two chambers at a charge pressure, air, static or dynamic relief, actuators
+with rate limits, check valves, leakage, seal friction, a harmonic schedule) and solves each
+with the compiled DOP853 and the compiled Radau at rtol = tolerance = 1e-9. Two independent
+integrations of one orbit agree to about that, so a case whose harmonics, W_PC or peak force
+differ by more than 1e-6 (of the peak, relative) is a defect or an ill-conditioned orbit
+(a Floquet multiplier within 1e-3 of 1); those cases are printed as case mappings to solve again.
+A case that fails on both with the same reason (a chamber below the floor without air or check
+valves, which the model reports by design) is counted apart.
+
+It found, in this order: Newton moving a seated poppet's lift (spurious orbits up to 0.9 of
+the peak away), the extreme estimate of a step that ended on a switch, a second-order actuator
+chattering at its rate limit, and check-valve cases that could not be built.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import random
+import time
+
+import numpy as np
+
+import semidamp as sd
+from semidamp.errors import ConvergenceError, InputError
+from semidamp.solvers.compiled import CompiledShooting
+
+TOLERANCE = 1e-6
+
+
+def random_case(rng: random.Random) -> dict:
+    """One real-damper case; every part is drawn independently."""
+    case: dict = {"activity": {"kind": "harmonic", "order": rng.randint(1, 4),
+                               "amplitude": round(rng.uniform(0, 0.5), 3), "phase_deg": round(rng.uniform(0, 360), 1)}}
+    if rng.random() < 0.7:
+        case["damper"] = {"model": "two-chamber", "charge_pressure": rng.choice([1e6, 2e6, 3e6, 5e6])}
+        if rng.random() < 0.6:
+            case["fluid"] = {"air_fraction": rng.choice([0.001, 0.005, 0.01, 0.02])}
+    draw = rng.random()
+    if draw < 0.3:
+        crack = rng.choice([2e6, 3e6, 4e6])
+        case["relief"] = {"model": "dynamic", "max_area": 3e-5, "crack_pressure": crack,
+                          "full_open_pressure": 1.2 * crack, "mass": rng.choice([0.001, 0.004]), "seat_diameter": 0.006,
+                          "damping_ratio": rng.choice([0.7, 2.0, 4.0])}
+        case.setdefault("damper", {"model": "two-chamber", "charge_pressure": 3e6})
+    elif draw < 0.5:
+        case["relief"] = {"model": "static", "max_area": 3e-5, "crack_pressure": 3e6, "full_open_pressure": 3.6e6}
+    if rng.random() < 0.3:
+        case["actuator"] = rng.choice([{"kind": "first-order", "bandwidth": rng.choice([10.0, 30.0, 100.0])},
+                                       {"kind": "second-order", "natural_frequency": rng.choice([20.0, 50.0]),
+                                        "damping_ratio": 0.7}])
+        if rng.random() < 0.5:
+            case["actuator"]["rate_limit"] = rng.choice([5.0, 20.0, 60.0])
+    two = case.get("damper", {}).get("model") == "two-chamber"
+    if two and rng.random() < 0.35:
+        case["replenishment"] = {"pressure": rng.choice([2e5, 5e5, 1e6]), "crack_pressure": 2e4, "area": 2e-5}
+    if two and rng.random() < 0.2:
+        case["damper"]["leakage"] = rng.choice([1e-12, 1e-11])
+    if rng.random() < 0.3:
+        case["friction"] = {"coulomb": rng.choice([50.0, 200.0]), "viscous": rng.choice([0.0, 100.0]),
+                            "smoothing_velocity": 0.01}
+    return case
+
+
+def gaps(a, b) -> tuple[float, float, float]:
+    """(harmonics / peak, W_PC relative, peak relative) between two summaries."""
+    harmonics = max(np.max(np.abs(a.harmonics.cos - b.harmonics.cos)),
+                    np.max(np.abs(a.harmonics.sin - b.harmonics.sin))) / a.peak_force
+    work = abs(a.work_per_cycle - b.work_per_cycle) / max(abs(a.work_per_cycle), 1e-9)
+    return float(harmonics), float(work), abs(a.peak_force - b.peak_force) / a.peak_force
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--seconds", type=float, default=300.0)
+    args = parser.parse_args()
+    rng = random.Random(args.seed)
+    counts = {"agree": 0, "differ": 0, "fail on both": 0, "fail on one": 0, "not buildable": 0}
+    end = time.time() + args.seconds
+    while time.time() < end:
+        case = random_case(rng)
+        try:
+            model = sd.load_case(case).model()
+        except InputError as exc:
+            counts["not buildable"] += 1
+            print(f"not buildable: {json.dumps(case)}: {exc}", flush=True)
+            continue
+        summaries, reasons = [], []
+        for integrator in ("DOP853", "Radau"):
+            try:
+                solver = CompiledShooting(rtol=1e-9, tolerance=1e-9, integrator=integrator)
+                summaries.append(solver.solve(model).summary(8))
+            except (ConvergenceError, InputError) as exc:
+                reasons.append(str(exc))
+        if reasons:
+            both = len(reasons) == 2
+            counts["fail on both" if both else "fail on one"] += 1
+            if not both:
+                print(f"fails on one: {json.dumps(case)}: {reasons[0][:200]}", flush=True)
+            continue
+        found = gaps(*summaries)
+        if max(found) > TOLERANCE:
+            counts["differ"] += 1
+            print(f"differ (harmonics {found[0]:.1e}, W_PC {found[1]:.1e}, peak {found[2]:.1e}): {json.dumps(case)}",
+                  flush=True)
+        else:
+            counts["agree"] += 1
+    print(", ".join(f"{key} {value}" for key, value in counts.items()))
+
+
+if __name__ == "__main__":
+    main()
