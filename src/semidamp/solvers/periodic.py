@@ -168,8 +168,8 @@ def held_state(monodromy, xscale, i, tol):
     scaled), so that no start state changes where it ends? A mode can hold a state (a seated
     or stopped poppet's lift, a saturated actuator). The state may still act on the others (a
     lift on the relief's flow area), and Newton would then move it as a free parameter of the
-    orbit: measured, Radau found an orbit of a poppet held open on its seat, 0.4 of the true
-    peak force. The window map cannot set such a state, so its Newton step is zero."""
+    orbit: measured, Radau found an orbit of a poppet held open on its seat (peak force 1126 N
+    against 9405 N). The window map cannot set such a state, so its Newton step is zero."""
     for j in range(xscale.size):
         if abs(monodromy[i, j] - (1.0 if i == j else 0.0)) * xscale[j] / xscale[i] > tol:
             return False
