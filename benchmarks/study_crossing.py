@@ -38,14 +38,20 @@ CASE = {"activity": {"kind": "harmonic", "order": 3, "amplitude": 0.25, "phase_d
 SOFT = {"valve": {"kind": "orifice", "diameter": 0.0035}, "fluid": {"compressibility": 50 * 1.39e-9}}
 
 
-def main() -> None:
-    case = sd.load_case(CASE)
+def setup(mapping: dict):
+    """(model, periodic state at psi = 0, pressure scale, right-hand side for solve_ivp) of a case."""
+    case = sd.load_case(mapping)
     model = case.model()
     x0 = np.atleast_1d(sd.solve(case).solution.periodic_state)
-    scale = float(model.state_scale()[0])
 
     def f(psi, x):
         return model.rhs(psi, np.atleast_1d(x))
+
+    return model, x0, float(model.state_scale()[0]), f
+
+
+def main() -> None:
+    model, x0, scale, f = setup(CASE)
 
     def slope(psi, x):
         return abs(float(model.jacobian(psi, np.atleast_1d(x))[0, 0]))
@@ -104,13 +110,7 @@ def main() -> None:
 
 def departure(name: str, mapping: dict) -> None:
     """Item 6 on one case: from dp = 0 at its first crossing, 30 degrees on."""
-    case = sd.load_case(mapping)
-    model = case.model()
-    x0 = np.atleast_1d(sd.solve(case).solution.periodic_state)
-    scale = float(model.state_scale()[0])
-
-    def f(psi, x):
-        return model.rhs(psi, np.atleast_1d(x))
+    _, x0, scale, f = setup(mapping)
 
     def crossing(t, x):
         return x[0]
