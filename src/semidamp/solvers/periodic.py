@@ -364,20 +364,6 @@ def solve_one(integrate, rhs, jac, signals, switches, transition, invariants, bo
                     x[i] += step[i]
                 continue
             break
-        changed = False
-        for i in range(mode.size):
-            if mw[i] != mode[i]:
-                changed = True
-        if changed:
-            # the window ended in other modes than it began: its end state is the one that
-            # agrees with those modes (a seated poppet at zero lift), while the Newton update
-            # of its start would pair the new modes with a state made for the old ones
-            for i in range(n):
-                x[i] = xw[i]
-            for i in range(mode.size):
-                mode[i] = mw[i]
-            cf[CF_H0] = info[INFO_H]
-            continue
         # Newton converges quadratically down to the integrator's noise (the period's map
         # is smooth only to about rtol): a residual that stops falling has reached it
         if residual < 0.5 * best or residual > 1e3 * tolerance:

@@ -123,11 +123,6 @@ class Shooting(AbstractPeriodicSolver):
                     residual = max(residual, float(np.max(np.abs(invariants) / model.invariant_scale())))
                 if residual <= self.tolerance:
                     break
-                if result.mode_end is not None and np.any(result.mode_end != mode):
-                    # other modes at the end than at the start: continue from the end, whose
-                    # state agrees with them (see semidamp.solvers.periodic.solve_one)
-                    x, mode = x_end.copy(), result.mode_end.copy()
-                    continue
                 gradient = model.invariant_gradient(0.0, x, mode) if invariants.size else np.empty((0, n))
                 # differences of the period map give a held state's row to rounding only
                 held = held_states(monodromy, scale, 1e-6 if hybrid else 1e-12)
@@ -135,6 +130,8 @@ class Shooting(AbstractPeriodicSolver):
                 # Limit the step to the state scale: far from the orbit Newton can overshoot.
                 limit = np.max(np.abs(step) / scale)
                 x = x + (step if limit <= 1.0 else step / limit)
+                if result.mode_end is not None:
+                    mode = result.mode_end.copy()
         except ConvergenceError as exc:
             report = SolverReport(self.name, False, iteration, residual, self.tolerance, nfev,
                                   iteration, str(exc), njev, method, status="not-converged")
