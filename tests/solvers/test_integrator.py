@@ -6,6 +6,7 @@ import numba as nb
 import numpy as np
 import pytest
 
+import semidamp as sd
 from semidamp.solvers import integrator as it
 
 
@@ -59,3 +60,66 @@ def test_the_small_matrix_exponential_is_scipys(norm):
         # Pade [3/3] at norm 1/4 truncates at about 6e-10 (36 / (6! 7!) 4^-7), amplified by
         # the squarings: far below the fourth-order Magnus step it serves
         assert np.abs(out - reference).max() <= 1e-8 * max(1.0, np.abs(reference).max()), (n, norm)
+
+
+# ----------------------------------------------------------------------------- the sqrt law's crossings
+def _through_crossings(mapping: dict, integrator: str):
+    """(march(rtol, psi) -> (pressure difference, evaluations), azimuths just past each
+    crossing of dp = 0, the pressure scale): the compiled integrator's march over one
+    period from the periodic state, landing on the crossings as a solve does."""
+    from semidamp.solvers import periodic as pr
+    from semidamp.solvers.compiled import CompiledShooting, settings
+
+    model = sd.load_case(mapping).model()
+    system = model.compiled()
+    orbit = CompiledShooting(rtol=1e-12, tolerance=1e-12).solve(model)
+    x0, mode0 = orbit.periodic_state, orbit.periodic_mode
+
+    def march(rtol: float, psi: np.ndarray) -> tuple[np.ndarray, float]:
+        solver = CompiledShooting(rtol=rtol, tolerance=rtol, integrator=integrator)
+        pi, pf, harm, integ, ext = settings(solver, system, 0)
+        states = np.zeros((psi.size, system.n_states))
+        modes = np.zeros((psi.size, mode0.size), dtype=np.int64)
+        signals = np.zeros((psi.size, len(system.signal_names)))
+        info = np.zeros(it.N_INFO)
+        pr.sample(system.kernels, system.params, x0.copy(), mode0.copy(), np.asarray(system.stops, float),
+                  np.ascontiguousarray(psi), pi, pf, np.asarray(system.state_scale, float), harm, integ, ext,
+                  np.asarray(system.signal_scale, float), np.array(system.switch_kinds, dtype=np.int64),
+                  np.asarray(system.switch_scale, float), states, modes, signals, info, np.zeros(4, np.int64),
+                  stiff=solver.stiff(system))
+        return states[:, 0], float(info[it.INFO_NFEV])
+
+    fine = np.linspace(0.0, 2.0 * math.pi, 7201)
+    dp, _ = march(1e-12, fine)
+    crossings = fine[np.flatnonzero(np.sign(dp[:-1]) != np.sign(dp[1:]))]
+    assert crossings.size == 2
+    past = np.concatenate([c + np.radians([0.3, 3.0]) for c in crossings])
+    return march, past, float(system.state_scale[0])
+
+
+# The soft passive orifice (its crossings 35 deg past the velocity reversals, where dp leaves
+# zero as a t + b t^(3/2)) and the Table 1 perturbation (one crossing 3.5 deg past a reversal).
+SOFT = {"valve": {"kind": "orifice", "diameter": 0.0035}, "fluid": {"compressibility": 50 * 1.39e-9}}
+CROSSINGS = {"soft orifice": SOFT, "Table 1": {"activity": {
+    "kind": "piecewise", "azimuth_deg": [0, 45, 75, 105, 135, 360], "perturbation": [0, 0, -0.75, -0.75, 0, 0]}}}
+
+
+@pytest.mark.parametrize("integrator", ["DOP853", "Radau"])
+@pytest.mark.parametrize("name", list(CROSSINGS))
+def test_the_integrators_keep_their_tolerance_and_order_through_the_crossings(name, integrator):
+    """Past each crossing of dp = 0 the error stays within a few tolerances at every rtol
+    from 1e-5 to 1e-11, and falls with the work at the method's order. Measured before the
+    corner steps were checked by step doubling: DOP853 was 52 x rtol off past the soft
+    orifice's crossings (11 x on Table 1), its embedded estimate being too small there."""
+    march, past, scale = _through_crossings(CROSSINGS[name], integrator)
+    reference, _ = march(1e-14, past)
+    rtols = np.geomspace(1e-5, 1e-11, 13)
+    errors, work = [], []
+    for rtol in rtols:
+        dp, nfev = march(rtol, past)
+        errors.append(np.max(np.abs(dp - reference)) / scale)
+        work.append(nfev)
+    errors, work = np.array(errors), np.array(work)
+    assert np.max(errors / rtols) < 3.0, errors / rtols
+    order = -np.polyfit(np.log(work), np.log(errors), 1)[0]
+    assert order > (6.5 if integrator == "DOP853" else 4.0), order  # the methods' orders: 8 and 5

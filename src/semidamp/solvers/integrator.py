@@ -561,6 +561,76 @@ def _controlled_step(rhs, signals, both, psi, c0, s0, x, f, h_try, mode, p, K, x
             return STEP_TOO_SMALL, h_try, err, shortened, attempts
 
 
+#: The local order of a step that ends on or leaves a sqrt-law corner: the solution goes
+#: as a t + b |t|^(3/2) about it, and a step of length h errs by about h^(5/2).
+CORNER_ORDER = 2.5
+
+
+@nb.njit(**INNER)
+def _halves_error(rhs, psi, c0, s0, x, f, h, x_full, mode, p, K2, xs, x_half, x_two, sig, QI, harm, integ, buf, atol,
+                  rtol):
+    """The error of the step x -> ``x_full`` over h next to a corner of the right-hand side
+    (a LAND switch), by step doubling: its difference from two half steps (RMS over the
+    states in their tolerances, as the step's own error norm). Returns (error, evaluations).
+
+    DOP853's embedded estimate assumes a smooth solution; next to a sqrt law's corner it is
+    not (a t + b |t|^(3/2)), and that estimate is too small: measured on the soft passive
+    damper of benchmarks/bench_periodic.py, SciPy's DOP853 leaving the crossing with a step
+    of 1e-4 rad errs by 3.3e-9 of the pressure scale whatever rtol, and accepts it at rtol
+    1e-9; the compiled one, landing and leaving on its own estimate, was 30 to 260 x rtol
+    off past the crossing at some tolerances. The difference of the two results bounds the
+    error whatever the local order."""
+    n = x.size
+    dop853_step(rhs, rhs, rhs, psi, c0, s0, x, f, 0.5 * h, mode, p, K2, xs, x_half, sig, QI, harm, integ, 0, 0, buf)
+    for i in range(n):  # f at the middle, where the second half's stages do not overwrite it
+        K2[N_EXTENDED - 1, i] = K2[N_STAGES, i]
+    cs, sn = rotate(c0, s0, 0.5 * h)
+    dop853_step(rhs, rhs, rhs, psi + 0.5 * h, cs, sn, x_half, K2[N_EXTENDED - 1], 0.5 * h, mode, p, K2, xs, x_two,
+                sig, QI, harm, integ, 0, 0, buf)
+    err = 0.0
+    for i in range(n):
+        scale = atol[i] + rtol * max(abs(x[i]), abs(x_full[i]))
+        d = (x_full[i] - x_two[i]) / scale
+        err += d * d
+    # the full step's error is the difference over 1 - 2^-order (1.2 at CORNER_ORDER)
+    return 1.2 * math.sqrt(err / n), 2 * N_STAGES
+
+
+@nb.njit(**INNER)
+def _corner_factor(err):
+    """How much to shorten a step next to a corner whose doubling error is ``err`` > 1."""
+    if not math.isfinite(err):
+        return 0.1
+    return max(0.1, SAFETY * err ** (-1.0 / CORNER_ORDER))
+
+
+@nb.njit(**INNER)
+def _at_corner(sw_kind, g, sw_tol):
+    """Whether a LAND switch is at zero (within the landing's tolerance) at these values."""
+    for k in range(sw_kind.size):
+        if sw_kind[k] == LAND and abs(g[k]) <= 1e3 * sw_tol[k]:
+            return True
+    return False
+
+
+@nb.njit(**INNER)
+def _corner_holds(rhs, signals, both, switches, psi, c0, s0, x, f, h, x_end, mode, p, K, K2, xs, x_new, x_half, x_two,
+                  sig, QI, harm, integ, n_orders, n_quad, buf, atol, rtol, g_new):
+    """Whether the step from psi over h that ends on a corner in ``x_end`` holds by step
+    doubling (:func:`_halves_error`). If not, ``K``, ``x_new``, ``QI`` and ``g_new`` describe
+    a shorter step instead, which ends before the corner. Returns (holds, step, evaluations)."""
+    err, evals = _halves_error(rhs, psi, c0, s0, x, f, h, x_end, mode, p, K2, xs, x_half, x_two, sig, QI, harm, integ,
+                               buf, atol, rtol)
+    if err <= 1.0:
+        return True, h, evals
+    h *= _corner_factor(err)
+    dop853_step(rhs, signals, both, psi, c0, s0, x, f, h, mode, p, K, xs, x_new, sig, QI, harm, integ, n_orders, n_quad,
+                buf)
+    cs, sn = rotate(c0, s0, h)
+    switches(psi + h, cs, sn, x_new, mode, p, g_new)
+    return False, h, evals + N_STAGES
+
+
 @nb.njit(**INNER)
 def _root_on_dense(switches, F, x, psi, c0, s0, h, mode, p, k, g_start, g_end, tol, xs, g_work):
     """theta in (0, 1] where switch k crosses zero on the step's dense output (Illinois),
@@ -598,7 +668,8 @@ def _root_on_dense(switches, F, x, psi, c0, s0, h, mode, p, k, g_start, g_end, t
 
 @nb.njit(**INNER)
 def _land(rhs, signals, both, switches, psi, c0, s0, x, f, h_full, mode, p, K, xs, x_new, sig, QI, harm, integ,
-          n_orders, n_quad, buf, sw_kind, sw_tol, g_old, g_new, F, g_work, x_land, f_land, q_part, counters):
+          n_orders, n_quad, buf, sw_kind, sw_tol, g_old, g_new, F, g_work, x_land, f_land, q_part, counters, K2,
+          x_half, x_two, atol, rtol):
     """After an accepted step from psi over h_full: if a switch changed sign, find the first
     crossing on the dense output and end the step just past it. Returns (switch or -1,
     step length, evaluations, dense).
@@ -610,10 +681,14 @@ def _land(rhs, signals, both, switches, psi, c0, s0, x, f, h_full, mode, p, K, x
     Measured on the buzzing relief poppets of benchmarks/bench_models.py, whose 130 seatings
     and lift-offs a cycle each cost a second full step before: 10 % fewer evaluations
     (15,544 -> 13,991 a solve at rtol 1e-5).
-    Otherwise (the dense output's end misses the switch's tolerance), the step is taken
-    again with the length that ends just past the crossing (full steps, refined by Illinois
-    until the switch is within its tolerance); ``x_new``, ``K``, ``QI`` and ``g_new`` then
-    describe that step."""
+    Otherwise (a LAND switch, or the dense output's end misses the switch's tolerance), the
+    step is taken again with the length that ends just past the crossing (full steps,
+    refined by Illinois until the switch is within its tolerance); ``x_new``, ``K``, ``QI``
+    and ``g_new`` then describe that step. A LAND switch is a corner of the right-hand side:
+    the stages past it spoil the dense output before it, and the step's own error estimate
+    does not hold up to it, so the step that lands there is checked by step doubling
+    (:func:`_halves_error`); where that fails, a shorter step is taken instead that ends
+    before the crossing (returned as switch -1, not dense)."""
     n_sw = sw_kind.size
     found = False
     for k in range(n_sw):
@@ -639,6 +714,13 @@ def _land(rhs, signals, both, switches, psi, c0, s0, x, f, h_full, mode, p, K, x
     switches(psi_land, cs, sn, x_land, mode, p, g_work)
     v = g_work[k]
     if ((v > 0.0) != (g_old[k] > 0.0) or v == 0.0) and abs(v) <= 1e3 * sw_tol[k]:
+        if sw_kind[k] == LAND:
+            holds, h_short, evals = _corner_holds(rhs, signals, both, switches, psi, c0, s0, x, f, h_land, x_land, mode,
+                                                  p, K, K2, xs, x_new, x_half, x_two, sig, QI, harm, integ, n_orders,
+                                                  n_quad, buf, atol, rtol, g_new)
+            nfev += evals
+            if not holds:
+                return -1, h_short, nfev, False
         if n_quad == 0 or buf.size == 0:
             rhs(psi_land, cs, sn, x_land, mode, p, f_land)
             if n_quad > 0:
@@ -686,6 +768,13 @@ def _land(rhs, signals, both, switches, psi, c0, s0, x, f, h_full, mode, p, K, x
             h_land = 0.5 * (ha + hb)
         if hb - ha <= 1e-15 * (1.0 + abs(psi)):
             h_land = hb
+    if sw_kind[k] == LAND:
+        holds, h_short, evals = _corner_holds(rhs, signals, both, switches, psi, c0, s0, x, f, h_land, x_new, mode, p,
+                                              K, K2, xs, x_new, x_half, x_two, sig, QI, harm, integ, n_orders, n_quad,
+                                              buf, atol, rtol, g_new)
+        nfev += evals
+        if not holds:
+            return -1, h_short, nfev, False
     return event, h_land, nfev, False
 
 
@@ -879,6 +968,10 @@ def integrate(rhs, jac, signals, switches, transition, both, p, x, mode, psi0, s
             if harm[j] == ext[e]:
                 ext_harm[e] = j
     x0_work = np.zeros(n)
+    x_half = np.zeros(n)
+    x_two = np.zeros(n)
+    K2 = np.zeros((N_EXTENDED, n))  # the stages of the doubling checks next to a corner
+    departing = False  # the step leaves a LAND switch: its length is checked by step doubling
     for i in range(n_quad):
         quad[i] = 0.0
     status = OK
@@ -892,6 +985,7 @@ def integrate(rhs, jac, signals, switches, transition, both, p, x, mode, psi0, s
     if n_sw > 0:
         switches(psi, c0, s0, x, mode, p, g_old)
         _settle(switches, transition, psi, c0, s0, x, mode, p, g_old, sw_kind)
+        departing = _at_corner(sw_kind, g_old, sw_tol)  # (the Newton window starts on a crossing)
     rhs(psi, c0, s0, x, mode, p, f)
     nfev += 1
     signals(psi, c0, s0, x, mode, p, sig)
@@ -919,14 +1013,38 @@ def integrate(rhs, jac, signals, switches, transition, both, p, x, mode, psi0, s
         if n_quad > 0 and not start_ready:
             signals(psi, c0, s0, x, mode, p, sig)
             quadrature_integrands(sig, c0, s0, harm, integ, n_orders, QI[0])
-        status, h_try, err, shortened, attempts = _controlled_step(
-            rhs, signals, both, psi, c0, s0, x, f, h_try, mode, p, K, xs, x_new, sig, QI, harm, integ, n_orders, n_quad,
-            buf, atol, rtol, q_tol, q5, q3, ci[CI_MAX_STEPS] - steps, counters)
-        steps += attempts
-        nfev += attempts * N_STAGES
+        while True:
+            status, h_try, err, shortened, attempts = _controlled_step(
+                rhs, signals, both, psi, c0, s0, x, f, h_try, mode, p, K, xs, x_new, sig, QI, harm, integ, n_orders,
+                n_quad, buf, atol, rtol, q_tol, q5, q3, ci[CI_MAX_STEPS] - steps, counters)
+            steps += attempts
+            nfev += attempts * N_STAGES
+            lands = lands and not shortened
+            if status != OK:
+                break
+            # a step from a corner, or to one on a stop (the end of a Newton window that started on
+            # a crossing): its own estimate is too small there
+            corner = departing
+            if lands and n_sw > 0 and not corner:
+                cs, sn = rotate(c0, s0, h_try)
+                switches(psi + h_try, cs, sn, x_new, mode, p, g_new)
+                corner = _at_corner(sw_kind, g_new, sw_tol)
+            if not corner:
+                break
+            corner_err, evals = _halves_error(rhs, psi, c0, s0, x, f, h_try, x_new, mode, p, K2, xs, x_half, x_two,
+                                              sig, QI, harm, integ, buf, atol, rtol)
+            nfev += evals
+            if corner_err <= 1.0:
+                break
+            counters[COUNT_REJECTED] += 1
+            h_try *= _corner_factor(corner_err)
+            lands = False
+            if h_try < 1e-14 * (1.0 + abs(psi)):
+                status = STEP_TOO_SMALL
+                break
+        departing = False
         if status != OK:
             break
-        lands = lands and not shortened
         counters[COUNT_ACCEPTED] += 1
         # PI step control (Hairer's DOP853, beta = 0.04): remembering the last error damps
         # the accept/reject cycles of a step at the stability limit.
@@ -950,12 +1068,16 @@ def integrate(rhs, jac, signals, switches, transition, both, p, x, mode, psi0, s
             switches(psi + h_try, cs, sn, x_new, mode, p, g_new)
             event, h_land, evals, dense = _land(rhs, signals, both, switches, psi, c0, s0, x, f, h_try, mode, p, K,
                                                 xs, x_new, sig, QI, harm, integ, n_orders, n_quad, buf, sw_kind,
-                                                sw_tol, g_old, g_new, F, g_a, x_land, f_land, q_part, counters)
+                                                sw_tol, g_old, g_new, F, g_a, x_land, f_land, q_part, counters, K2,
+                                                x_half, x_two, atol, rtol)
             nfev += evals
             if event >= 0:
                 h_try = h_land
                 lands = False
                 h_next = max(h_next, h_try)
+            elif h_land < h_try:  # stopped short of a corner: the next step lands on it
+                h_try = h_land
+                lands = False
         if dense:  # the step ends on its dense output: x_new and f_new are the landing's
             for i in range(n):
                 x_new[i] = x_land[i]
@@ -995,6 +1117,7 @@ def integrate(rhs, jac, signals, switches, transition, both, p, x, mode, psi0, s
                 fail_psi = psi
                 break
             stop_now = event == stop_switch
+            departing = sw_kind[event] == LAND
             if sw_kind[event] == EVENT:
                 # the mode changed, and with it the dynamics: restart the step control from
                 # the step the old dynamics accepted, with no memory of its errors
