@@ -75,6 +75,11 @@ C = np.ascontiguousarray(_dop.C)
 E3 = np.ascontiguousarray(_dop.E3)
 E5 = np.ascontiguousarray(_dop.E5)
 D = np.ascontiguousarray(_dop.D)
+#: The stages whose quadrature integrands are used: stages 1 to 4 have no weight in the
+#: step's result, its error estimates or its dense output (B, E5, E3 and D are 0 there),
+#: so they need the right-hand side only, not the signals.
+QUAD_STAGE = np.array([B[st] != 0.0 or E5[st] != 0.0 or E3[st] != 0.0 or bool(np.any(D[:, st] != 0.0))
+                       for st in range(N_STAGES)])
 
 SAFETY = 0.9
 MIN_FACTOR = 0.2
@@ -146,7 +151,8 @@ def dop853_step(rhs, signals, both, psi, c0, s0, x, f0, h, mode, p, K, xs, x_new
                 n_quad, buf):
     """One DOP853 step from (psi, x), f0 = f(psi, x): stages into K[0..12] (K[12] is f at
     the end, FSAL), the new state into ``x_new`` and, when ``n_quad`` > 0, the quadrature
-    integrands of every stage into QI[0..12] (QI[0] must hold those at the start)."""
+    integrands of the stages that use them (QUAD_STAGE) and of the end into QI[0..12] (QI[0]
+    must hold those at the start; the rows of the other stages are left as they are)."""
     n = x.size
     for i in range(n):
         K[0, i] = f0[i]
@@ -157,9 +163,10 @@ def dop853_step(rhs, signals, both, psi, c0, s0, x, f0, h, mode, p, K, xs, x_new
                 acc += A[st, j] * K[j, i]
             xs[i] = x[i] + h * acc
         cs, sn = rotate(c0, s0, C[st] * h)
-        if n_quad == 0 or buf.size == 0:
+        quadrature = n_quad > 0 and QUAD_STAGE[st]
+        if not quadrature or buf.size == 0:
             rhs(psi + C[st] * h, cs, sn, xs, mode, p, K[st])
-            if n_quad > 0:
+            if quadrature:
                 signals(psi + C[st] * h, cs, sn, xs, mode, p, sig)
         else:  # the model's rhs_signals: both in one call
             both(psi + C[st] * h, cs, sn, xs, mode, p, buf)
@@ -167,7 +174,7 @@ def dop853_step(rhs, signals, both, psi, c0, s0, x, f0, h, mode, p, K, xs, x_new
                 K[st, i] = buf[i]
             for i in range(buf.size - n):
                 sig[i] = buf[n + i]
-        if n_quad > 0:
+        if quadrature:
             quadrature_integrands(sig, cs, sn, harm, integ, n_orders, QI[st])
     for i in range(n):
         acc = 0.0
@@ -564,6 +571,12 @@ def _controlled_step(rhs, signals, both, psi, c0, s0, x, f, h_try, mode, p, K, x
 #: The local order of a step that ends on or leaves a sqrt-law corner: the solution goes
 #: as a t + b |t|^(3/2) about it, and a step of length h errs by about h^(5/2).
 CORNER_ORDER = 2.5
+#: A step next to a corner that changes the state by at most this many of its tolerances
+#: is not checked: its error is a small part of that change (measured, leaving the sqrt
+#: law's corner: 6e-5 of it), so well within one tolerance. Near a velocity reversal the
+#: pressure difference wanders about zero by about its tolerance and crosses it several
+#: times a reversal; checking each of those cost 17 % more evaluations on the paper's cases.
+CORNER_INCREMENT = 10.0
 
 
 @nb.njit(**INNER)
@@ -581,6 +594,12 @@ def _halves_error(rhs, psi, c0, s0, x, f, h, x_full, mode, p, K2, xs, x_half, x_
     off past the crossing at some tolerances. The difference of the two results bounds the
     error whatever the local order."""
     n = x.size
+    increment = 0.0
+    for i in range(n):
+        d = (x_full[i] - x[i]) / (atol[i] + rtol * max(abs(x[i]), abs(x_full[i])))
+        increment += d * d
+    if math.sqrt(increment / n) <= CORNER_INCREMENT:
+        return 0.0, 0
     dop853_step(rhs, rhs, rhs, psi, c0, s0, x, f, 0.5 * h, mode, p, K2, xs, x_half, sig, QI, harm, integ, 0, 0, buf)
     for i in range(n):  # f at the middle, where the second half's stages do not overwrite it
         K2[N_EXTENDED - 1, i] = K2[N_STAGES, i]
@@ -681,14 +700,13 @@ def _land(rhs, signals, both, switches, psi, c0, s0, x, f, h_full, mode, p, K, x
     Measured on the buzzing relief poppets of benchmarks/bench_models.py, whose 130 seatings
     and lift-offs a cycle each cost a second full step before: 10 % fewer evaluations
     (15,544 -> 13,991 a solve at rtol 1e-5).
-    Otherwise (a LAND switch, or the dense output's end misses the switch's tolerance), the
-    step is taken again with the length that ends just past the crossing (full steps,
-    refined by Illinois until the switch is within its tolerance); ``x_new``, ``K``, ``QI``
-    and ``g_new`` then describe that step. A LAND switch is a corner of the right-hand side:
-    the stages past it spoil the dense output before it, and the step's own error estimate
-    does not hold up to it, so the step that lands there is checked by step doubling
-    (:func:`_halves_error`); where that fails, a shorter step is taken instead that ends
-    before the crossing (returned as switch -1, not dense)."""
+    Otherwise (the dense output's end misses the switch's tolerance), the step is taken
+    again with the length that ends just past the crossing (full steps, refined by Illinois
+    until the switch is within its tolerance); ``x_new``, ``K``, ``QI`` and ``g_new`` then
+    describe that step. A LAND switch is a corner of the right-hand side, where the step's
+    own error estimate falls short: the step that lands on one, either way, is checked by
+    step doubling (:func:`_halves_error`), and where that fails a shorter step is taken
+    instead, which ends before the corner (returned as switch -1, not dense)."""
     n_sw = sw_kind.size
     found = False
     for k in range(n_sw):
@@ -804,13 +822,15 @@ def _keep_step(store, store_mode, row, psi, h, x, K, mode, theta_end):
 
 @nb.njit(**INNER)
 def _track_extremes(signals, psi, c0, s0, x, x_start, psi_start, h, theta_end, K, mode, p, sig, ext, ext_harm, QI,
-                    width, n_stages, extremes, store, store_mode, slot_value, previous):
+                    width, n_stages, end_row, extremes, store, store_mode, slot_value, previous):
     """Record the new samples, and keep the step just taken (from psi_start over h, of which
     the first theta_end was taken) where its estimate of an extreme beats the weakest kept
-    one."""
-    signals(psi, c0, s0, x, mode, p, sig)
+    one. ``end_row`` is the row of QI with the integrands at the step's end, or -1: when
+    every extreme signal is a harmonic one its value there is read from it, not computed again."""
+    if end_row < 0:
+        signals(psi, c0, s0, x, mode, p, sig)
     for e in range(ext.size):
-        v = sig[ext[e]]
+        v = sig[ext[e]] if end_row < 0 else QI[end_row, ext_harm[e] * width]
         if v < extremes[e, 1]:
             extremes[e, 0], extremes[e, 1] = psi, v
         if v > extremes[e, 3]:
@@ -823,8 +843,9 @@ def _track_extremes(signals, psi, c0, s0, x, x_start, psi_start, h, theta_end, K
                 for st in range(1, n_stages):
                     # not the stages past the part taken of a step that ended on a switch: they
                     # run on in the old mode (measured: a poppet past its seat gave an estimate
-                    # above the true peak, and the steps within 1 % of the true one went unrefined)
-                    if C[st] <= theta_end:
+                    # above the true peak, and the steps within 1 % of the true one went unrefined);
+                    # nor those without integrands (QUAD_STAGE)
+                    if C[st] <= theta_end and (st == N_STAGES or QUAD_STAGE[st]):
                         estimate = max(estimate, sign * QI[st, j * width])
             base = (e * 2 + sense) * SLOTS
             weakest = base
@@ -967,6 +988,10 @@ def integrate(rhs, jac, signals, switches, transition, both, p, x, mode, psi0, s
         for j in range(harm.size):
             if harm[j] == ext[e]:
                 ext_harm[e] = j
+    read_ends = n_quad > 0  # every extreme signal's value at a step's end is in its integrands there
+    for e in range(n_ext):
+        if ext_harm[e] < 0:
+            read_ends = False
     x0_work = np.zeros(n)
     x_half = np.zeros(n)
     x_two = np.zeros(n)
@@ -1104,7 +1129,8 @@ def integrate(rhs, jac, signals, switches, transition, both, p, x, mode, psi0, s
         if n_ext > 0:
             _track_extremes(signals, psi, c0, s0, x, x_start, psi_start, h_full if dense else h_try,
                             h_try / h_full if dense else 1.0, K, mode, p, sig, ext, ext_harm, QI, 2 * (n_orders + 1),
-                            N_STAGES + 1 if n_quad > 0 else 0, extremes, store, store_mode, slot_value, previous)
+                            N_STAGES + 1 if n_quad > 0 else 0, (N_EXTENDED if dense else N_STAGES) if read_ends else -1,
+                            extremes, store, store_mode, slot_value, previous)
         stop_now = False
         if event >= 0:
             status, applied, evals = _event(rhs, switches, transition, event, sw_kind, psi, c0, s0, x, mode, p, f,
