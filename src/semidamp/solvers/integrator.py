@@ -633,24 +633,6 @@ def _at_corner(sw_kind, g, sw_tol):
 
 
 @nb.njit(**INNER)
-def _corner_holds(rhs, signals, both, switches, psi, c0, s0, x, f, h, x_end, mode, p, K, K2, xs, x_new, x_half, x_two,
-                  sig, QI, harm, integ, n_orders, n_quad, buf, atol, rtol, g_new):
-    """Whether the step from psi over h that ends on a corner in ``x_end`` holds by step
-    doubling (:func:`_halves_error`). If not, ``K``, ``x_new``, ``QI`` and ``g_new`` describe
-    a shorter step instead, which ends before the corner. Returns (holds, step, evaluations)."""
-    err, evals = _halves_error(rhs, psi, c0, s0, x, f, h, x_end, mode, p, K2, xs, x_half, x_two, sig, QI, harm, integ,
-                               buf, atol, rtol)
-    if err <= 1.0:
-        return True, h, evals
-    h *= _corner_factor(err)
-    dop853_step(rhs, signals, both, psi, c0, s0, x, f, h, mode, p, K, xs, x_new, sig, QI, harm, integ, n_orders, n_quad,
-                buf)
-    cs, sn = rotate(c0, s0, h)
-    switches(psi + h, cs, sn, x_new, mode, p, g_new)
-    return False, h, evals + N_STAGES
-
-
-@nb.njit(**INNER)
 def _root_on_dense(switches, F, x, psi, c0, s0, h, mode, p, k, g_start, g_end, tol, xs, g_work):
     """theta in (0, 1] where switch k crosses zero on the step's dense output (Illinois),
     taken on the far side of the crossing."""
@@ -687,8 +669,7 @@ def _root_on_dense(switches, F, x, psi, c0, s0, h, mode, p, k, g_start, g_end, t
 
 @nb.njit(**INNER)
 def _land(rhs, signals, both, switches, psi, c0, s0, x, f, h_full, mode, p, K, xs, x_new, sig, QI, harm, integ,
-          n_orders, n_quad, buf, sw_kind, sw_tol, g_old, g_new, F, g_work, x_land, f_land, q_part, counters, K2,
-          x_half, x_two, atol, rtol):
+          n_orders, n_quad, buf, sw_kind, sw_tol, g_old, g_new, F, g_work, x_land, f_land, q_part, counters):
     """After an accepted step from psi over h_full: if a switch changed sign, find the first
     crossing on the dense output and end the step just past it. Returns (switch or -1,
     step length, evaluations, dense).
@@ -703,10 +684,7 @@ def _land(rhs, signals, both, switches, psi, c0, s0, x, f, h_full, mode, p, K, x
     Otherwise (the dense output's end misses the switch's tolerance), the step is taken
     again with the length that ends just past the crossing (full steps, refined by Illinois
     until the switch is within its tolerance); ``x_new``, ``K``, ``QI`` and ``g_new`` then
-    describe that step. A LAND switch is a corner of the right-hand side, where the step's
-    own error estimate falls short: the step that lands on one, either way, is checked by
-    step doubling (:func:`_halves_error`), and where that fails a shorter step is taken
-    instead, which ends before the corner (returned as switch -1, not dense)."""
+    describe that step."""
     n_sw = sw_kind.size
     found = False
     for k in range(n_sw):
@@ -732,13 +710,6 @@ def _land(rhs, signals, both, switches, psi, c0, s0, x, f, h_full, mode, p, K, x
     switches(psi_land, cs, sn, x_land, mode, p, g_work)
     v = g_work[k]
     if ((v > 0.0) != (g_old[k] > 0.0) or v == 0.0) and abs(v) <= 1e3 * sw_tol[k]:
-        if sw_kind[k] == LAND:
-            holds, h_short, evals = _corner_holds(rhs, signals, both, switches, psi, c0, s0, x, f, h_land, x_land, mode,
-                                                  p, K, K2, xs, x_new, x_half, x_two, sig, QI, harm, integ, n_orders,
-                                                  n_quad, buf, atol, rtol, g_new)
-            nfev += evals
-            if not holds:
-                return -1, h_short, nfev, False
         if n_quad == 0 or buf.size == 0:
             rhs(psi_land, cs, sn, x_land, mode, p, f_land)
             if n_quad > 0:
@@ -786,13 +757,6 @@ def _land(rhs, signals, both, switches, psi, c0, s0, x, f, h_full, mode, p, K, x
             h_land = 0.5 * (ha + hb)
         if hb - ha <= 1e-15 * (1.0 + abs(psi)):
             h_land = hb
-    if sw_kind[k] == LAND:
-        holds, h_short, evals = _corner_holds(rhs, signals, both, switches, psi, c0, s0, x, f, h_land, x_new, mode, p,
-                                              K, K2, xs, x_new, x_half, x_two, sig, QI, harm, integ, n_orders, n_quad,
-                                              buf, atol, rtol, g_new)
-        nfev += evals
-        if not holds:
-            return -1, h_short, nfev, False
     return event, h_land, nfev, False
 
 
@@ -1038,39 +1002,14 @@ def integrate(rhs, jac, signals, switches, transition, both, p, x, mode, psi0, s
         if n_quad > 0 and not start_ready:
             signals(psi, c0, s0, x, mode, p, sig)
             quadrature_integrands(sig, c0, s0, harm, integ, n_orders, QI[0])
-        while True:
-            status, h_try, err, shortened, attempts = _controlled_step(
-                rhs, signals, both, psi, c0, s0, x, f, h_try, mode, p, K, xs, x_new, sig, QI, harm, integ, n_orders,
-                n_quad, buf, atol, rtol, q_tol, q5, q3, ci[CI_MAX_STEPS] - steps, counters)
-            steps += attempts
-            nfev += attempts * N_STAGES
-            lands = lands and not shortened
-            if status != OK:
-                break
-            # a step from a corner, or to one on a stop (the end of a Newton window that started on
-            # a crossing): its own estimate is too small there
-            corner = departing
-            if lands and n_sw > 0 and not corner:
-                cs, sn = rotate(c0, s0, h_try)
-                switches(psi + h_try, cs, sn, x_new, mode, p, g_new)
-                corner = _at_corner(sw_kind, g_new, sw_tol)
-            if not corner:
-                break
-            corner_err, evals = _halves_error(rhs, psi, c0, s0, x, f, h_try, x_new, mode, p, K2, xs, x_half, x_two,
-                                              sig, QI, harm, integ, buf, atol, rtol)
-            nfev += evals
-            if corner_err <= 1.0:
-                break
-            counters[COUNT_REJECTED] += 1
-            h_try *= _corner_factor(corner_err)
-            lands = False
-            if h_try < 1e-14 * (1.0 + abs(psi)):
-                status = STEP_TOO_SMALL
-                break
-        departing = False
+        status, h_try, err, shortened, attempts = _controlled_step(
+            rhs, signals, both, psi, c0, s0, x, f, h_try, mode, p, K, xs, x_new, sig, QI, harm, integ, n_orders, n_quad,
+            buf, atol, rtol, q_tol, q5, q3, ci[CI_MAX_STEPS] - steps, counters)
+        steps += attempts
+        nfev += attempts * N_STAGES
         if status != OK:
             break
-        counters[COUNT_ACCEPTED] += 1
+        lands = lands and not shortened
         # PI step control (Hairer's DOP853, beta = 0.04): remembering the last error damps
         # the accept/reject cycles of a step at the stability limit.
         if err == 0.0:
@@ -1084,7 +1023,6 @@ def integrate(rhs, jac, signals, switches, transition, both, p, x, mode, psi0, s
             # again at once is rejected again (measured: DOP853 on the damped relief poppets
             # of benchmarks/bench_models.py 8.7 -> 3.9 ms a solve)
             h_next = h_try
-        err_old = max(err, 1e-4)
         event = -1
         h_full = h_try
         dense = False
@@ -1093,16 +1031,34 @@ def integrate(rhs, jac, signals, switches, transition, both, p, x, mode, psi0, s
             switches(psi + h_try, cs, sn, x_new, mode, p, g_new)
             event, h_land, evals, dense = _land(rhs, signals, both, switches, psi, c0, s0, x, f, h_try, mode, p, K,
                                                 xs, x_new, sig, QI, harm, integ, n_orders, n_quad, buf, sw_kind,
-                                                sw_tol, g_old, g_new, F, g_a, x_land, f_land, q_part, counters, K2,
-                                                x_half, x_two, atol, rtol)
+                                                sw_tol, g_old, g_new, F, g_a, x_land, f_land, q_part, counters)
             nfev += evals
+            # A step next to a corner: from one, onto one, or onto a stop at one (the end of a
+            # Newton window that started on a crossing). Its own error estimate falls short there,
+            # so it is checked by step doubling and, where that fails, taken again shorter (it then
+            # ends before the corner, and the next step lands on it).
+            corner = departing or (event >= 0 and sw_kind[event] == LAND)
+            if lands and not corner:
+                corner = _at_corner(sw_kind, g_new, sw_tol)
+            if corner:
+                h_end = h_land if event >= 0 else h_try
+                corner_err, evals = _halves_error(rhs, psi, c0, s0, x, f, h_end, x_land if dense else x_new, mode, p,
+                                                  K2, xs, x_half, x_two, sig, QI, harm, integ, buf, atol, rtol)
+                nfev += evals
+                if corner_err > 1.0:
+                    counters[COUNT_REJECTED] += 1
+                    h = h_end * _corner_factor(corner_err)
+                    if h < 1e-14 * (1.0 + abs(psi)):
+                        status = STEP_TOO_SMALL
+                        break
+                    continue  # (departing still holds)
             if event >= 0:
                 h_try = h_land
                 lands = False
                 h_next = max(h_next, h_try)
-            elif h_land < h_try:  # stopped short of a corner: the next step lands on it
-                h_try = h_land
-                lands = False
+        departing = False
+        counters[COUNT_ACCEPTED] += 1
+        err_old = max(err, 1e-4)
         if dense:  # the step ends on its dense output: x_new and f_new are the landing's
             for i in range(n):
                 x_new[i] = x_land[i]
