@@ -590,9 +590,9 @@ def _halves_error(rhs, psi, c0, s0, x, f, h, x_full, mode, p, K2, xs, x_half, x_
     not (a t + b |t|^(3/2)), and that estimate is too small: measured on the soft passive
     damper of benchmarks/bench_periodic.py, SciPy's DOP853 leaving the crossing with a step
     of 1e-4 rad errs by 3.3e-9 of the pressure scale whatever rtol, and accepts it at rtol
-    1e-9; the compiled one, landing and leaving on its own estimate, was 30 to 260 x rtol
-    off past the crossing at some tolerances. The difference of the two results bounds the
-    error whatever the local order."""
+    1e-9; the compiled one, landing and leaving on its own estimate, was up to 127 x rtol
+    off just past the crossings (rtol 1e-5 to 1e-11). The difference of the two results
+    bounds the error whatever the local order."""
     n = x.size
     increment = 0.0
     for i in range(n):
