@@ -9,6 +9,8 @@ import pytest
 import semidamp as sd
 from semidamp.solvers import integrator as it
 
+from ..conftest import PAPER_CASES
+
 
 @nb.njit
 def _partial_step_quadrature(QI, h, theta, out):
@@ -99,9 +101,7 @@ def _through_crossings(mapping: dict, integrator: str):
 
 # The soft passive orifice (its crossings 35 deg past the velocity reversals, where dp leaves
 # zero as a t + b t^(3/2)) and the Table 1 perturbation (one crossing 3.5 deg past a reversal).
-SOFT = {"valve": {"kind": "orifice", "diameter": 0.0035}, "fluid": {"compressibility": 50 * 1.39e-9}}
-CROSSINGS = {"soft orifice": SOFT, "Table 1": {"activity": {
-    "kind": "piecewise", "azimuth_deg": [0, 45, 75, 105, 135, 360], "perturbation": [0, 0, -0.75, -0.75, 0, 0]}}}
+CROSSINGS = {"soft orifice": PAPER_CASES["orifice-50beta0"], "Table 1": PAPER_CASES["table1-perturbed"]}
 
 
 @pytest.mark.parametrize("integrator", ["DOP853", "Radau"])
