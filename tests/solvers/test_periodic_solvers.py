@@ -183,3 +183,25 @@ def test_a_held_state_gets_no_newton_step():
     assert abs(free[1]) > 0.1
     assert kept[1] == 0.0
     assert kept[0] == pytest.approx(2.0)  # (0.5 - 1) dx0 = -1
+
+
+TWO_CHAMBERS = {"activity": PAPER_CASES["table1-perturbed"]["activity"],
+                "damper": {"model": "two-chamber", "charge_pressure": 3e6}, "fluid": {"air_fraction": 0.01}}
+
+
+@pytest.mark.parametrize("mapping", [TWO_CHAMBERS, dict(TWO_CHAMBERS, rotor={})], ids=["damper", "on the blade"])
+@pytest.mark.parametrize("rtol", [1e-4, 1e-5])
+def test_the_compiled_monodromy_keeps_the_two_chamber_mass_and_newton_converges_fast(mapping, rtol):
+    """A two-chamber damper conserves its mass and has an orbit for each total mass, so one
+    Floquet multiplier is exactly 1. The compiled solver's monodromy now keeps the invariant;
+    measured before, at rtol 1e-4 and 1e-5 that multiplier was 0.99915 and 0.99935 (damper)
+    and 0.907 and 0.95 (on the blade), and on the blade Newton against it crept down by a few
+    percent a window: six windows and not converged at rtol 1e-5."""
+    from semidamp.solvers.compiled import CompiledShooting
+
+    model = sd.load_case(mapping).model()
+    report = CompiledShooting(rtol=rtol, tolerance=rtol, integrator="DOP853").solve(model).report
+    multipliers = np.array([complex(*m) for m in report.floquet_multipliers])
+    along_the_family = np.min(np.abs(multipliers - 1.0))
+    assert along_the_family < (1e-5 if "rotor" not in mapping else 10 * rtol), multipliers
+    assert report.converged and report.iterations <= 3, report.message

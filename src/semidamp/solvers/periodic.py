@@ -224,6 +224,54 @@ def _invariants_at(invariants, psi, x, mode, p, xscale, r, grad, work, r2):
 
 
 @nb.njit(**ALLOCATING)
+def conserve_invariants(monodromy, grad_start, grad_end, xscale, inv_scale):
+    """Make the monodromy matrix M keep the model's invariants exactly: C1 M = C0, with C0
+    and C1 their gradients at the window's start and end, by the least change of M in scaled
+    variables, M += C1' (C1 C1')^-1 (C0 - C1 M). The flow keeps each invariant, so the exact
+    M does; the integrated one misses it by its error, which the multiplier of the direction
+    along the family of orbits (exactly 1: a two-chamber damper's orbit for each total mass)
+    shows first. Measured on the two-chamber damper on the rotor: that multiplier came out
+    0.91 at rtol 1e-4 and 0.98 at 1e-6, and Newton converged linearly there (five to six
+    windows), against the invariant rows appended to its step."""
+    n = xscale.size
+    m = inv_scale.size
+    c0 = np.zeros((m, n))
+    c1 = np.zeros((m, n))
+    for i in range(m):
+        for j in range(n):
+            c0[i, j] = grad_start[i, j] * xscale[j] / inv_scale[i]
+            c1[i, j] = grad_end[i, j] * xscale[j] / inv_scale[i]
+    scaled = np.zeros((n, n))
+    for i in range(n):
+        for j in range(n):
+            scaled[i, j] = monodromy[i, j] * xscale[j] / xscale[i]
+    gram = np.zeros((m, m))
+    for a in range(m):
+        for b in range(m):
+            acc = 0.0
+            for k in range(n):
+                acc += c1[a, k] * c1[b, k]
+            gram[a, b] = acc
+    work = np.zeros((m, m))
+    column = np.zeros(m)
+    for j in range(n):
+        for a in range(m):
+            acc = c0[a, j]
+            for k in range(n):
+                acc -= c1[a, k] * scaled[k, j]
+            column[a] = acc
+        for a in range(m):
+            for b in range(m):
+                work[a, b] = gram[a, b]
+        z = lstsq_small(work, column)
+        for i in range(n):
+            acc = 0.0
+            for a in range(m):
+                acc += c1[a, i] * z[a]
+            monodromy[i, j] += acc * xscale[i] / xscale[j]
+
+
+@nb.njit(**ALLOCATING)
 def solve_one(integrate, rhs, jac, signals, switches, transition, invariants, both, p, x0, mode0, kinks, pi, pf,
               xscale, harm, integ, ext, sig_scale, sw_kind, sw_scale, inv_scale, x_out, mode_out, monodromy, quad,
               extremes, out, counters):
@@ -305,6 +353,8 @@ def solve_one(integrate, rhs, jac, signals, switches, transition, invariants, bo
     inv_r = np.zeros(n_inv)
     inv_r2 = np.zeros(n_inv)
     inv_grad = np.zeros((n_inv, n))
+    inv_r_end = np.zeros(n_inv)
+    inv_grad_end = np.zeros((n_inv, n))
     work = np.zeros(n)
     xw = np.zeros(n)
     work_gap = np.zeros(n)
@@ -338,6 +388,10 @@ def solve_one(integrate, rhs, jac, signals, switches, transition, invariants, bo
         for i in range(n):
             for j in range(n):
                 monodromy[i, j] = phi[i, j]
+        if n_inv > 0:
+            _invariants_at(invariants, psi_w + TWO_PI, xw, mw, p, xscale, inv_r_end, inv_grad_end, work, inv_r2)
+            _invariants_at(invariants, psi_w, x, mode, p, xscale, inv_r, inv_grad, work, inv_r2)
+            conserve_invariants(monodromy, inv_grad, inv_grad_end, xscale, inv_scale)
         gap = work_gap
         for i in range(n):
             gap[i] = xw[i] - x[i]
@@ -345,7 +399,6 @@ def solve_one(integrate, rhs, jac, signals, switches, transition, invariants, bo
         for i in range(n):
             residual = max(residual, abs(gap[i]) / xscale[i])
         if n_inv > 0:
-            _invariants_at(invariants, psi_w, x, mode, p, xscale, inv_r, inv_grad, work, inv_r2)
             for i in range(n_inv):
                 residual = max(residual, abs(inv_r[i]) / inv_scale[i])
         for i in range(n):
