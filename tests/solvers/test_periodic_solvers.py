@@ -205,3 +205,33 @@ def test_the_compiled_monodromy_keeps_the_two_chamber_mass_and_newton_converges_
     along_the_family = np.min(np.abs(multipliers - 1.0))
     assert along_the_family < (1e-5 if "rotor" not in mapping else 10 * rtol), multipliers
     assert report.converged and report.iterations <= 3, report.message
+
+
+@pytest.mark.parametrize("name", ["table2-passive", "eq30-3R-90deg"])
+def test_the_run_in_ends_once_the_guess_s_transient_has_decayed(name):
+    """The run-in may end before the first crossing once the chambers have damped the guess's
+    transient far below the tolerance: the Newton window then starts before the approach to
+    the velocity reversal, the costliest part of a period. Same orbit, fewer evaluations
+    (measured on the 32 paper cases of benchmarks/bench_periodic.py: 6 % fewer at rtol 1e-4,
+    12 % at 1e-5 to 1e-8); relief poppets keep the crossing (they took 3-5 windows otherwise)."""
+    import dataclasses
+
+    from semidamp.solvers import periodic as pr
+    from semidamp.solvers.compiled import CompiledShooting
+
+    system = sd.load_case(PAPER_CASES[name]).model().compiled()
+    assert system.run_in_decay
+    solver = CompiledShooting(rtol=1e-8, tolerance=1e-8)
+    early = solver.run(system)
+    at_the_crossing = solver.run(dataclasses.replace(system, run_in_decay=False))
+    assert early.residual <= 1e-8 and at_the_crossing.residual <= 1e-8
+    assert early.out[pr.OUT_PSI_W] < at_the_crossing.out[pr.OUT_PSI_W] - 0.2
+    assert early.nfev < 0.95 * at_the_crossing.nfev
+    scale = system.state_scale[0]
+    assert abs(early.periodic_state[0] - at_the_crossing.periodic_state[0]) < 1e-7 * scale
+    assert np.max(np.abs(early.quad - at_the_crossing.quad)) < 1e-7 * np.max(np.abs(at_the_crossing.quad))
+
+    poppets = {"damper": {"model": "two-chamber", "charge_pressure": 3e6},
+               "relief": {"model": "dynamic", "max_area": 3e-5, "crack_pressure": 3.0e6,
+                          "full_open_pressure": 3.6e6, "mass": 0.004, "seat_diameter": 0.006}}
+    assert not sd.load_case(poppets).model().compiled().run_in_decay

@@ -300,7 +300,7 @@ class HydraulicDamper(KernelModel, AbstractDamperModel):
             extreme_signals=extremes, switch_kinds=tuple(kinds), switch_scale=switch_scale,
             switch_names=dk.SWITCH_NAMES, n_invariants=n_inv, invariant_scale=mass_scale,
             initial_mode=np.zeros(dk.N_MODES, dtype=np.int64), stops=kinks, run_in_switch=dk.SW_CROSS,
-            has_jacobian=True, stiffness=fast,
+            run_in_decay=self.relief is None and self.actuator is None, has_jacobian=True, stiffness=fast,
         )
 
     def relaxation(self) -> float:

@@ -245,7 +245,13 @@ class CompiledSystem:
     give the typical magnitude of each state, signal and switch: absolute tolerances are
     ``rtol`` times them. ``stops`` are azimuths in (0, 2 pi) every step ends on (kinks of
     the inputs). ``run_in_switch`` is a LAND switch whose first crossing starts the
-    Newton window (passing a sqrt-law crossing wipes out a transient), or -1.
+    Newton window (passing a sqrt-law crossing wipes out a transient), or -1. With
+    ``run_in_decay`` the run-in may end sooner, once the fastest dynamics (the integrator's
+    estimate of them) have damped the guess's transient to a hundredth of the tolerance: right
+    where those dynamics are the transient's own (a damper's chambers through the valve), wrong
+    where they are a fast part's (a poppet's lift, an actuator): the window then starts amid
+    the part's motion, and Newton took 3-5 windows instead of 1-2 on the relief poppets of
+    benchmarks/bench_models.py.
     ``stiffness`` tells the solvers how fast the fastest dynamics are (per rad of psi): above
     :data:`semidamp.solvers.compiled.STIFF_THRESHOLD` the compiled solver integrates with
     Radau instead of DOP853.
@@ -269,6 +275,7 @@ class CompiledSystem:
     initial_mode: np.ndarray = field(default_factory=lambda: np.zeros(1, dtype=np.int64))
     stops: np.ndarray = field(default_factory=lambda: np.empty(0))
     run_in_switch: int = -1
+    run_in_decay: bool = False
     has_jacobian: bool = False
     stiffness: float = 0.0  # the largest |eigenvalue| per rad expected (fast poppets, actuators)
     #: how fast (per rad) the chambers settle through the valve: the explicit integrator stays

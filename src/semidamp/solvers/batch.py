@@ -104,7 +104,7 @@ def _structure(system, compiled: CompiledShooting) -> tuple:
             len(system.initial_mode), tuple(system.switch_kinds), tuple(system.harmonic_signals),
             tuple(system.integral_signals), tuple(system.extreme_signals), len(system.signal_scale),
             len(system.switch_scale), len(system.invariant_scale), bool(system.has_jacobian),
-            int(system.run_in_switch))
+            int(system.run_in_switch), bool(system.run_in_decay))
 
 
 @dataclass

@@ -95,8 +95,8 @@ OK, STEP_TOO_SMALL, TOO_MANY_STEPS, NOT_FINITE, FAILED_SWITCH, TOO_MANY_EVENTS, 
 CI_ORDERS, CI_HAS_JAC, CI_VARIATIONAL, CI_STOP_SWITCH, CI_MAX_STEPS, CI_MAX_EVENTS, CI_BOTH = range(7)
 N_CI = 7
 # float settings (``cf``)
-CF_RTOL, CF_H0 = range(2)
-N_CF = 2
+CF_RTOL, CF_H0, CF_DECAY = range(3)
+N_CF = 3
 # info (``info``)
 INFO_PSI, INFO_H, INFO_NFEV, INFO_STATUS, INFO_SWITCH, INFO_FAIL_PSI, INFO_EVENTS, INFO_NJEV = range(8)
 N_INFO = 8
@@ -539,6 +539,22 @@ def _settle(switches, transition, psi, c, s, x, mode, p, g, sw_kind):
         switches(psi, c, s, x, mode, p, g)
         applied += 1
     return applied
+
+
+@nb.njit(**INNER)
+def _stiffness(K, x_new, x_last, atol):
+    """|lambda|, the largest rate of the dynamics over the step just taken, by Hairer's
+    estimate (his DOP853's stiffness detection): the difference of the derivatives at the
+    step's end and at its last stage (both at psi + h) over that of the states, in the
+    states' tolerances; 0 where the two states agree to rounding."""
+    num = 0.0
+    den = 0.0
+    for i in range(x_new.size):
+        df = (K[N_STAGES, i] - K[N_STAGES - 1, i]) / atol[i]
+        dx = (x_new[i] - x_last[i]) / atol[i]
+        num += df * df
+        den += dx * dx
+    return math.sqrt(num / den) if den > 1e-20 else 0.0
 
 
 @nb.njit(**INNER)
@@ -989,6 +1005,9 @@ def integrate(rhs, jac, signals, switches, transition, both, p, x, mode, psi0, s
     next_stop = 0
     steps = 0
     start_ready = False  # QI[0] holds the integrands at the step's start (the last step's end)
+    decay_limit = cf[CF_DECAY]  # > 0: stop once the stiff part of a transient has decayed by exp(-decay_limit)
+    decay = 0.0
+    stiffness = 0.0
     while psi < psi_end:
         # a stop within rounding of where we are is where we are (a grid point on a kink)
         while stops[next_stop] <= psi + 1e-13 * (1.0 + abs(psi)) and next_stop < stops.size - 1:
@@ -1009,6 +1028,8 @@ def integrate(rhs, jac, signals, switches, transition, both, p, x, mode, psi0, s
         nfev += attempts * N_STAGES
         if status != OK:
             break
+        if decay_limit > 0.0:
+            stiffness = _stiffness(K, x_new, xs, atol)
         lands = lands and not shortened
         # PI step control (Hairer's DOP853, beta = 0.04): remembering the last error damps
         # the accept/reject cycles of a step at the stability limit.
@@ -1088,6 +1109,9 @@ def integrate(rhs, jac, signals, switches, transition, both, p, x, mode, psi0, s
                             N_STAGES + 1 if n_quad > 0 else 0, (N_EXTENDED if dense else N_STAGES) if read_ends else -1,
                             extremes, store, store_mode, slot_value, previous)
         stop_now = False
+        if decay_limit > 0.0:
+            decay += stiffness * h_try
+            stop_now = decay >= decay_limit
         if event >= 0:
             status, applied, evals = _event(rhs, switches, transition, event, sw_kind, psi, c0, s0, x, mode, p, f,
                                             g_old, g_new, variational, phi, x_start, mode_before, fa, fb, g_a, g_b, xs,
@@ -1098,7 +1122,7 @@ def integrate(rhs, jac, signals, switches, transition, both, p, x, mode, psi0, s
                 fail_switch = event
                 fail_psi = psi
                 break
-            stop_now = event == stop_switch
+            stop_now = stop_now or event == stop_switch
             departing = sw_kind[event] == LAND
             if sw_kind[event] == EVENT:
                 # the mode changed, and with it the dynamics: restart the step control from

@@ -26,6 +26,7 @@ from semidamp.models.kernels import (
     transition_from_addresses,
 )
 from semidamp.solvers.integrator import (
+    CF_DECAY,
     CF_H0,
     CF_RTOL,
     CI_BOTH,
@@ -57,8 +58,8 @@ from semidamp.solvers.integrator import (
 )
 
 # integer settings of the periodic solver (``pi``)
-PI_ORDERS, PI_HAS_JAC, PI_RUN_IN, PI_MAX_STEPS, PI_MAX_EVENTS, PI_MAX_ITERATIONS, PI_BOTH = range(7)
-N_PI = 7
+PI_ORDERS, PI_HAS_JAC, PI_RUN_IN, PI_MAX_STEPS, PI_MAX_EVENTS, PI_MAX_ITERATIONS, PI_BOTH, PI_RUN_IN_DECAY = range(8)
+N_PI = 8
 # float settings (``pf``)
 PF_RTOL, PF_TOLERANCE = range(2)
 N_PF = 2
@@ -321,6 +322,11 @@ def solve_one(integrate, rhs, jac, signals, switches, transition, invariants, bo
     if run_in >= 0:
         ci[CI_STOP_SWITCH] = run_in
         ci[CI_VARIATIONAL] = 0
+        if pi[PI_RUN_IN_DECAY] != 0:
+            # the run-in may end before the crossing once the fastest dynamics have damped the
+            # guess's transient to a hundredth of the tolerance: the approach to a crossing is
+            # the costliest part of a period (the steps at DOP853's stability limit)
+            cf[CF_DECAY] = math.log(100.0 / tolerance)
         stops = np.empty(kinks.size + 1)
         for i in range(kinks.size):  # a loop: a slice assignment brings shape-checking code
             stops[i] = kinks[i]
@@ -341,6 +347,7 @@ def solve_one(integrate, rhs, jac, signals, switches, transition, invariants, bo
         psi_w = info[INFO_PSI]
         if psi_w >= TWO_PI:
             psi_w = 0.0
+        cf[CF_DECAY] = 0.0
     # ---------------------------------------------------------------------- Newton on the window
     stops = window_stops(kinks, psi_w)
     grid = np.array([TWO_PI])
