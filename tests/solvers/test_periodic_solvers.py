@@ -212,8 +212,8 @@ def test_the_run_in_ends_once_the_guess_s_transient_has_decayed(name):
     """The run-in may end before the first crossing once the chambers have damped the guess's
     transient far below the tolerance: the Newton window then starts before the approach to
     the velocity reversal, the costliest part of a period. Same orbit, fewer evaluations
-    (measured on the 32 paper cases of benchmarks/bench_periodic.py: 6 % fewer at rtol 1e-4,
-    12 % at 1e-5 to 1e-8); relief poppets keep the crossing (they took 3-5 windows otherwise)."""
+    (measured on the 32 paper cases of benchmarks/bench_periodic.py: 9-14 % fewer at rtol 1e-4
+    to 1e-10); relief poppets keep the crossing (they took 3-5 windows otherwise)."""
     import dataclasses
 
     from semidamp.solvers import periodic as pr

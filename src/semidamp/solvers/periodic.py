@@ -327,16 +327,23 @@ def solve_one(integrate, rhs, jac, signals, switches, transition, invariants, bo
             # guess's transient to a hundredth of the tolerance: the approach to a crossing is
             # the costliest part of a period (the steps at DOP853's stability limit)
             cf[CF_DECAY] = math.log(100.0 / tolerance)
+            # and a start there is not landed on Δp = 0, so the run-in's own error shows in the
+            # first window's periodicity residual: at rtol it was 1.1-1.8 x the tolerance on 3
+            # of the 32 paper cases (a second window each); at 0.3 rtol none, for about 1 % more
+            # evaluations at rtol 1e-6 to 1e-10 and 6 % fewer at 1e-4
+            cf[CF_RTOL] = 0.3 * rtol
+        run_atol = cf[CF_RTOL] * xscale
         stops = np.empty(kinks.size + 1)
         for i in range(kinks.size):  # a loop: a slice assignment brings shape-checking code
             stops[i] = kinks[i]
         stops[kinks.size] = TWO_PI
-        integrate(rhs, jac, signals, switches, transition, both, p, x, mode, 0.0, stops, ci, cf, atol, empty_i, empty_i,
-                  empty_i, sig_tol, sw_kind, sw_tol, dummy_quad, dummy_ext, phi, no_grid, no_grid_x, no_grid_m,
-                  no_grid_s, info, counters)
+        integrate(rhs, jac, signals, switches, transition, both, p, x, mode, 0.0, stops, ci, cf, run_atol, empty_i,
+                  empty_i, empty_i, sig_tol, sw_kind, sw_tol, dummy_quad, dummy_ext, phi, no_grid, no_grid_x,
+                  no_grid_m, no_grid_s, info, counters)
         nfev += int(info[INFO_NFEV])
         events += int(info[INFO_EVENTS])
         cf[CF_H0] = info[INFO_H]
+        cf[CF_RTOL] = rtol
         if info[INFO_STATUS] != OK:
             out[OUT_STATUS] = info[INFO_STATUS]
             out[OUT_SWITCH] = info[INFO_SWITCH]
