@@ -230,6 +230,9 @@ def test_the_run_in_ends_once_the_guess_s_transient_has_decayed(name):
     scale = system.state_scale[0]
     assert abs(early.periodic_state[0] - at_the_crossing.periodic_state[0]) < 1e-7 * scale
     assert np.max(np.abs(early.quad - at_the_crossing.quad)) < 1e-7 * np.max(np.abs(at_the_crossing.quad))
+    # Radau does not read the decay: its run-in lands on the crossing, as before
+    radau = CompiledShooting(rtol=1e-8, tolerance=1e-8, integrator="Radau").run(system)
+    assert abs(radau.out[pr.OUT_PSI_W] - at_the_crossing.out[pr.OUT_PSI_W]) < 1e-3
 
     poppets = {"damper": {"model": "two-chamber", "charge_pressure": 3e6},
                "relief": {"model": "dynamic", "max_area": 3e-5, "crack_pressure": 3.0e6,

@@ -246,7 +246,7 @@ class CompiledSystem:
     ``rtol`` times them. ``stops`` are azimuths in (0, 2 pi) every step ends on (kinks of
     the inputs). ``run_in_switch`` is a LAND switch whose first crossing starts the
     Newton window (passing a sqrt-law crossing wipes out a transient), or -1. With
-    ``run_in_decay`` the run-in may end sooner, once the fastest dynamics (the integrator's
+    ``run_in_decay`` the run-in with DOP853 may end sooner, once the fastest dynamics (the integrator's
     estimate of them) have damped the guess's transient to a hundredth of the tolerance: right
     where those dynamics are the transient's own (a damper's chambers through the valve), wrong
     where they are a fast part's (a poppet's lift, an actuator): the window then starts amid

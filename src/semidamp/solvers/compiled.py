@@ -90,7 +90,7 @@ def settings(solver, system, orders: int) -> tuple[np.ndarray, ...]:
     pi[pr.PI_MAX_EVENTS] = solver.max_events
     pi[pr.PI_MAX_ITERATIONS] = solver.max_iterations
     pi[pr.PI_BOTH] = int(system.kernels.rhs_signals is not None)
-    pi[pr.PI_RUN_IN_DECAY] = int(system.run_in_decay)
+    pi[pr.PI_RUN_IN_DECAY] = int(system.run_in_decay and not solver.stiff(system))  # (Radau lands on the crossing)
     pf = np.array([solver.rtol, solver.tolerance], dtype=float)
     indices = [np.array(group, dtype=np.int64)
                for group in (system.harmonic_signals, system.integral_signals, system.extreme_signals)]

@@ -329,8 +329,9 @@ def solve_one(integrate, rhs, jac, signals, switches, transition, invariants, bo
             cf[CF_DECAY] = math.log(100.0 / tolerance)
             # and a start there is not landed on Δp = 0, so the run-in's own error shows in the
             # first window's periodicity residual: at rtol it was 1.1-1.8 x the tolerance on 3
-            # of the 32 paper cases (a second window each); at 0.3 rtol none, for about 1 % more
-            # evaluations at rtol 1e-6 to 1e-10 and 6 % fewer at 1e-4
+            # of the 32 paper cases (a second window each); at 0.3 rtol none, for 1-2 % more
+            # evaluations at rtol 1e-6 to 1e-10 and 7 % fewer at 1e-4 (DOP853 only: Radau does
+            # not read CF_DECAY and keeps the crossing)
             cf[CF_RTOL] = 0.3 * rtol
         run_atol = cf[CF_RTOL] * xscale
         stops = np.empty(kinks.size + 1)
