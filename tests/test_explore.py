@@ -161,6 +161,26 @@ def server(tmp_path):
         assert process.returncode == 0 and "stopped" in out and "Traceback" not in out, out
 
 
+def test_ctrl_c_stops_the_server_started_with_sigint_ignored():
+    """A shell starts a background job with SIGINT ignored, and Python then installs no
+    KeyboardInterrupt handler: the server ran on after the signal (measured: the browser tests'
+    servers, from a test run started in the background, outlived their fixture's SIGINT)."""
+    port = _free_port()
+    process = subprocess.Popen([sys.executable, "-m", "semidamp.cli", "explore", "--no-browser", "--port", str(port)],
+                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                               env=dict(os.environ, PYTHONUNBUFFERED="1"),
+                               preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+    try:
+        assert "serving" in process.stdout.readline()
+        process.send_signal(signal.SIGINT)
+        out, _ = process.communicate(timeout=20)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.communicate()
+    assert process.returncode == 0 and "stopped" in out, out
+
+
 LATENCY_PROBE = """(numbers) => {
     window.__latencies = []; window.__pressed = 0;
     document.addEventListener("keydown", () => { window.__pressed = performance.now(); }, true);

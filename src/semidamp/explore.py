@@ -611,6 +611,19 @@ def build_document(doc, base: Mapping[str, Any]) -> Explorer:
     return Explorer(doc, base)
 
 
+def _stop_on_sigint() -> None:
+    """Make SIGINT (Ctrl-C, or ``kill -INT``) stop the server even where the process was started
+    with SIGINT ignored: a shell starts a background job (``semidamp explore &`` in a script) so,
+    and Python then installs no KeyboardInterrupt handler, so the server ran on. Measured: the
+    browser tests' servers, started from a test run in the background, ignored the signal their
+    fixture stops them with."""
+    import signal
+    import threading
+
+    if threading.current_thread() is threading.main_thread() and signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
 def serve(case: str | None = None, port: int = 5006, open_browser: bool = True, address: str = "127.0.0.1",
           ready=None) -> None:
     """Run the explorer on ``address:port`` until Ctrl-C (or until ``ready(server)`` stops it).
@@ -657,6 +670,7 @@ def serve(case: str | None = None, port: int = 5006, open_browser: bool = True, 
         server.io_loop.add_callback(lambda: webbrowser.open(url))
     if ready is not None:
         ready(server)
+    _stop_on_sigint()
     try:
         server.io_loop.start()
     except KeyboardInterrupt:
