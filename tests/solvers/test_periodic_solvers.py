@@ -238,3 +238,24 @@ def test_the_run_in_ends_once_the_guess_s_transient_has_decayed(name):
                "relief": {"model": "dynamic", "max_area": 3e-5, "crack_pressure": 3.0e6,
                           "full_open_pressure": 3.6e6, "mass": 0.004, "seat_diameter": 0.006}}
     assert not sd.load_case(poppets).model().compiled().run_in_decay
+
+
+def test_newton_removes_the_integrator_s_drift_off_the_chambers_mass():
+    """The flow keeps the chambers' mass; an integrator drifts off it by its error, and that
+    drift is a part of the periodicity gap no Newton step can remove (the mass gradient is a
+    left null vector of M - I). Both shooting solvers now take it out of the gap. Measured
+    before: SciPy's shooting of the two-chamber damper on the blade stopped at a gap of 3.6e-7
+    after 30 iterations (rtol = tolerance = 1e-8), and the compiled DOP853 of the
+    cross-check's two-chamber damper with seal friction stalled at 2.4e-9 after 7 (1e-9)."""
+    from semidamp.solvers.compiled import CompiledShooting
+
+    on_the_blade = sd.load_case(dict(TWO_CHAMBERS, rotor={})).model()
+    report = Shooting(rtol=1e-8, tolerance=1e-8, raise_on_failure=False).solve(on_the_blade).report
+    assert report.converged and report.iterations <= 6, report.message
+
+    friction = {"activity": {"kind": "harmonic", "order": 2, "amplitude": 0.497, "phase_deg": 345.9},
+                "damper": {"model": "two-chamber", "charge_pressure": 2e6}, "fluid": {"air_fraction": 0.001},
+                "friction": {"coulomb": 50.0, "viscous": 100.0, "smoothing_velocity": 0.01}}
+    solver = CompiledShooting(rtol=1e-9, tolerance=1e-9, integrator="DOP853", raise_on_failure=False)
+    report = solver.solve(sd.load_case(friction).model()).report
+    assert report.converged and report.iterations <= 5, report.message

@@ -273,6 +273,37 @@ def conserve_invariants(monodromy, grad_start, grad_end, xscale, inv_scale):
 
 
 @nb.njit(**ALLOCATING)
+def remove_drift(gap, end_values, start_values, grad_end, xscale, inv_scale):
+    """The periodicity gap without the integrator's drift off the invariants over the window:
+    the window's end moved back, by the least change in scaled variables, to the invariants'
+    values at its start (the flow keeps them; a drift no Newton step can remove, since the
+    invariants' gradient is a left null vector of M - I). See
+    :func:`semidamp.solvers.shooting.project_onto_invariants`."""
+    n = xscale.size
+    m = inv_scale.size
+    c = np.zeros((m, n))
+    for a in range(m):
+        for j in range(n):
+            c[a, j] = grad_end[a, j] * xscale[j] / inv_scale[a]
+    gram = np.zeros((m, m))
+    for a in range(m):
+        for b in range(m):
+            acc = 0.0
+            for k in range(n):
+                acc += c[a, k] * c[b, k]
+            gram[a, b] = acc
+    drift = np.zeros(m)
+    for a in range(m):
+        drift[a] = (end_values[a] - start_values[a]) / inv_scale[a]
+    z = lstsq_small(gram, drift)
+    for j in range(n):
+        acc = 0.0
+        for a in range(m):
+            acc += c[a, j] * z[a]
+        gap[j] -= acc * xscale[j]
+
+
+@nb.njit(**ALLOCATING)
 def solve_one(integrate, rhs, jac, signals, switches, transition, invariants, both, p, x0, mode0, kinks, pi, pf,
               xscale, harm, integ, ext, sig_scale, sw_kind, sw_scale, inv_scale, x_out, mode_out, monodromy, quad,
               extremes, out, counters):
@@ -410,6 +441,8 @@ def solve_one(integrate, rhs, jac, signals, switches, transition, invariants, bo
         gap = work_gap
         for i in range(n):
             gap[i] = xw[i] - x[i]
+        if n_inv > 0:
+            remove_drift(gap, inv_r_end, inv_r, inv_grad_end, xscale, inv_scale)
         residual = 0.0
         for i in range(n):
             residual = max(residual, abs(gap[i]) / xscale[i])

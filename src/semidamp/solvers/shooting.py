@@ -4,7 +4,9 @@ Find x0 with G(x0) = phi(x0) - x0 = 0, phi the map over one period. Its derivati
 the monodromy matrix M = dphi/dx0, integrated alongside the state from dM/dpsi = J M,
 M(0) = I, for a smooth model; for a hybrid model (poppets, actuator stops) it is taken by
 differences of the map. The Newton step solves (M - I) dx = -G, with the model's
-invariants C dx = -r appended where a conserved quantity makes M - I singular.
+invariants C dx = -r appended where a conserved quantity makes M - I singular; the period's
+end is moved back to the invariants' values at its start (the integrator's drift off them)
+and M made to keep them, as the flow does.
 """
 
 from __future__ import annotations
@@ -41,6 +43,32 @@ def newton_step(monodromy, gap, residual, gradient, scale, invariant_scale, held
     step = np.zeros(n)
     step[free] = np.linalg.lstsq(system[:, free], rhs, rcond=None)[0] * scale[free]
     return step
+
+
+def keep_invariants(monodromy, start_gradient, end_gradient, scale, invariant_scale) -> np.ndarray:
+    """M with the least change (in scaled variables) that keeps the invariants exactly,
+    C1 M = C0 (their gradients at the period's end and start): the flow keeps them, so the
+    exact M does. See :func:`semidamp.solvers.periodic.conserve_invariants`; measured here on
+    the two-chamber damper on the blade, whose Newton crept (30 iterations, residual 3.6e-7
+    against the tolerance 1e-8) with M as integrated."""
+    c0 = start_gradient * scale[None, :] / invariant_scale[:, None]
+    c1 = end_gradient * scale[None, :] / invariant_scale[:, None]
+    scaled = monodromy * scale[None, :] / scale[:, None]
+    correction = c1.T @ np.linalg.lstsq(c1 @ c1.T, c0 - c1 @ scaled, rcond=None)[0]
+    return (scaled + correction) * scale[:, None] / scale[None, :]
+
+
+def project_onto_invariants(x, drift, gradient, scale, invariant_scale) -> np.ndarray:
+    """The period's end x moved, by the least change in scaled variables, back to the
+    invariants' values at the period's start (``drift`` how far it is off them, ``gradient``
+    their gradient at x): the flow keeps them and the integrator drifts off them by its
+    error, a drift no Newton step can remove from the periodicity gap (C (M - I) = 0; the
+    start's own distance from the orbit's values is the invariant rows' to remove). Measured
+    on the two-chamber damper on the blade: without it, Newton stopped at a gap of 3.6e-7 of
+    the scale at rtol = tolerance = 1e-8, after 30 iterations."""
+    c = gradient * scale[None, :] / invariant_scale[:, None]
+    shift = c.T @ np.linalg.lstsq(c @ c.T, drift / invariant_scale, rcond=None)[0]
+    return x - shift * scale
 
 
 @dataclass(frozen=True)
@@ -116,14 +144,20 @@ class Shooting(AbstractPeriodicSolver):
                     monodromy = result.z_end[n:].reshape(n, n)
                 nfev += result.nfev
                 njev += result.njev
-                g = x_end - x
                 invariants = model.invariants(0.0, x, mode)
+                gradient = model.invariant_gradient(0.0, x, mode) if invariants.size else np.empty((0, n))
+                if invariants.size:  # the flow keeps them: so do the period's end and its monodromy
+                    mode_end = mode if result.mode_end is None else result.mode_end
+                    end_gradient = model.invariant_gradient(2.0 * np.pi, x_end, mode_end)
+                    drift = model.invariants(2.0 * np.pi, x_end, mode_end) - invariants
+                    x_end = project_onto_invariants(x_end, drift, end_gradient, scale, model.invariant_scale())
+                    monodromy = keep_invariants(monodromy, gradient, end_gradient, scale, model.invariant_scale())
+                g = x_end - x
                 residual = float(np.max(np.abs(g) / scale))
                 if invariants.size:
                     residual = max(residual, float(np.max(np.abs(invariants) / model.invariant_scale())))
                 if residual <= self.tolerance:
                     break
-                gradient = model.invariant_gradient(0.0, x, mode) if invariants.size else np.empty((0, n))
                 # differences of the period map give a held state's row to rounding only
                 held = held_states(monodromy, scale, 1e-6 if hybrid else 1e-12)
                 step = newton_step(monodromy, g, invariants, gradient, scale, model.invariant_scale(), held)
