@@ -225,6 +225,30 @@ def _invariants_at(invariants, psi, x, mode, p, xscale, r, grad, work, r2):
 
 
 @nb.njit(**ALLOCATING)
+def _scaled_gradient(grad, xscale, inv_scale):
+    """The invariants' gradient in scaled variables: d(r_a / inv_scale_a) / d(x_j / xscale_j)."""
+    out = np.zeros(grad.shape)
+    for a in range(grad.shape[0]):
+        for j in range(grad.shape[1]):
+            out[a, j] = grad[a, j] * xscale[j] / inv_scale[a]
+    return out
+
+
+@nb.njit(**ALLOCATING)
+def _gram(c):
+    """c c' of the few invariants' rows."""
+    m, n = c.shape
+    out = np.zeros((m, m))
+    for a in range(m):
+        for b in range(m):
+            acc = 0.0
+            for k in range(n):
+                acc += c[a, k] * c[b, k]
+            out[a, b] = acc
+    return out
+
+
+@nb.njit(**ALLOCATING)
 def conserve_invariants(monodromy, grad_start, grad_end, xscale, inv_scale):
     """Make the monodromy matrix M keep the model's invariants exactly: C1 M = C0, with C0
     and C1 their gradients at the window's start and end, by the least change of M in scaled
@@ -236,23 +260,13 @@ def conserve_invariants(monodromy, grad_start, grad_end, xscale, inv_scale):
     windows), against the invariant rows appended to its step."""
     n = xscale.size
     m = inv_scale.size
-    c0 = np.zeros((m, n))
-    c1 = np.zeros((m, n))
-    for i in range(m):
-        for j in range(n):
-            c0[i, j] = grad_start[i, j] * xscale[j] / inv_scale[i]
-            c1[i, j] = grad_end[i, j] * xscale[j] / inv_scale[i]
+    c0 = _scaled_gradient(grad_start, xscale, inv_scale)
+    c1 = _scaled_gradient(grad_end, xscale, inv_scale)
     scaled = np.zeros((n, n))
     for i in range(n):
         for j in range(n):
             scaled[i, j] = monodromy[i, j] * xscale[j] / xscale[i]
-    gram = np.zeros((m, m))
-    for a in range(m):
-        for b in range(m):
-            acc = 0.0
-            for k in range(n):
-                acc += c1[a, k] * c1[b, k]
-            gram[a, b] = acc
+    gram = _gram(c1)
     work = np.zeros((m, m))
     column = np.zeros(m)
     for j in range(n):
@@ -281,17 +295,8 @@ def remove_drift(gap, end_values, start_values, grad_end, xscale, inv_scale):
     :func:`semidamp.solvers.shooting.project_onto_invariants`."""
     n = xscale.size
     m = inv_scale.size
-    c = np.zeros((m, n))
-    for a in range(m):
-        for j in range(n):
-            c[a, j] = grad_end[a, j] * xscale[j] / inv_scale[a]
-    gram = np.zeros((m, m))
-    for a in range(m):
-        for b in range(m):
-            acc = 0.0
-            for k in range(n):
-                acc += c[a, k] * c[b, k]
-            gram[a, b] = acc
+    c = _scaled_gradient(grad_end, xscale, inv_scale)
+    gram = _gram(c)
     drift = np.zeros(m)
     for a in range(m):
         drift[a] = (end_values[a] - start_values[a]) / inv_scale[a]
