@@ -49,8 +49,8 @@ def keep_invariants(monodromy, start_gradient, end_gradient, scale, invariant_sc
     """M with the least change (in scaled variables) that keeps the invariants exactly,
     C1 M = C0 (their gradients at the period's end and start): the flow keeps them, so the
     exact M does. See :func:`semidamp.solvers.periodic.conserve_invariants`; measured here on
-    the two-chamber damper on the blade, whose Newton crept (30 iterations, residual 3.6e-7
-    against the tolerance 1e-8) with M as integrated."""
+    the two-chamber damper on the blade at rtol 1e-8, the multiplier along the family of
+    orbits (exactly 1) came out 7.9e-5 from 1 as integrated, 9e-7 kept."""
     c0 = start_gradient * scale[None, :] / invariant_scale[:, None]
     c1 = end_gradient * scale[None, :] / invariant_scale[:, None]
     scaled = monodromy * scale[None, :] / scale[:, None]
