@@ -44,24 +44,42 @@ def test_the_dense_quadrature_of_a_whole_step_is_the_steps_own():
 
 
 @nb.njit
-def _expm(M, out, w1, w2, w3, w4):
-    it.expm_small(M, out, w1, w2, w3, w4)
+def _expm(M, out):
+    """exp(M) from :func:`expm_rows` of M's nonzero rows (the others the identity's)."""
+    n = M.shape[0]
+    rows = np.zeros(2 * n, dtype=np.int64)
+    m = it.active_rows(M, M, rows)
+    T, E, w1, w2, w3 = np.zeros((n, n)), np.zeros((n, n)), np.zeros((n, n)), np.zeros((n, n)), np.zeros((n, n))
+    for a in range(m):
+        T[a] = M[rows[a]]
+    it.expm_rows(T, m, rows, E, w1, w2, w3)
+    out[:] = np.eye(n)
+    for a in range(m):
+        out[rows[a]] = E[a]
+    return m
 
 
 @pytest.mark.parametrize("norm", [0.01, 0.2, 3.0, 40.0])
-def test_the_small_matrix_exponential_is_scipys(norm):
+@pytest.mark.parametrize("held", [(), (0,), (1, 3), (0, 1, 2, 3)])
+def test_the_small_matrix_exponential_is_scipys_with_rows_held(norm, held):
+    """Rows of zeros (states held still: a seated poppet's lift and rate) are skipped and
+    give the identity's rows; the rest is exp(M) to the Pade approximant's accuracy."""
     from scipy.linalg import expm
 
     rng = np.random.default_rng(7)
     for n in (1, 2, 4, 8):
         M = rng.standard_normal((n, n))
+        M[[i for i in held if i < n]] = 0.0
+        if not M.any():
+            continue
         M *= norm / np.abs(M).sum(axis=0).max()
-        out, w1, w2, w3, w4 = (np.zeros((n, n)) for _ in range(5))
-        _expm(np.ascontiguousarray(M), out, w1, w2, w3, w4)
+        out = np.zeros((n, n))
+        moving = _expm(np.ascontiguousarray(M), out)
+        assert moving == n - len([i for i in held if i < n])
         reference = expm(M)
         # Pade [3/3] at norm 1/4 truncates at about 6e-10 (36 / (6! 7!) 4^-7), amplified by
         # the squarings: far below the fourth-order Magnus step it serves
-        assert np.abs(out - reference).max() <= 1e-8 * max(1.0, np.abs(reference).max()), (n, norm)
+        assert np.abs(out - reference).max() <= 1e-8 * max(1.0, np.abs(reference).max()), (n, norm, held)
 
 
 # ----------------------------------------------------------------------------- the sqrt law's crossings

@@ -367,64 +367,99 @@ def matmul(a, b, out):
 
 
 @nb.njit(**INNER)
-def expm_small(M, out, work1, work2, work3, work4):
-    """exp(M) of a small matrix: scaling to norm <= 1/4, Pade [3/3], squaring.
+def active_rows(J1, J2, rows):
+    """Write into ``rows`` the rows where J1 or J2 has an entry and into ``rows[n:]`` each
+    state's place among them (-1: none); returns how many. A state held still (a seated
+    poppet, a stopped actuator) has a zero row: the Magnus exponent's row is zero there."""
+    n = J1.shape[0]
+    m = 0
+    for i in range(n):
+        rows[n + i] = -1
+        for j in range(n):
+            if J1[i, j] != 0.0 or J2[i, j] != 0.0:
+                rows[m] = i
+                rows[n + i] = m
+                m += 1
+                break
+    return m
 
-    The denominator D = I - A/2 + A^2/10 - A^3/120 is within 0.14 of the identity at that
-    norm, so D^-1 N is solved by elimination without pivoting: a pivoting solve compiled
-    for 0.7 s more of a cold start, and a Taylor series (products only) of the same
-    accuracy took twice the time of a solve with eight states."""
-    n = M.shape[0]
+
+@nb.njit(**INNER)
+def expm_rows(T, m, rows, out, A2, A3, D):
+    """The rows ``rows[:m]`` of exp(M) into ``out[:m]``, for a matrix M whose other rows are
+    zero, given its nonzero rows ``T[:m]`` (overwritten): exp(M)'s other rows are the
+    identity's. Pade [3/3] after scaling to norm <= 1/4, then squaring.
+
+    Every power of such an M has the same zero rows, so each product is M's m rows times M,
+    m^2 n operations, not n^3 (measured: with a seated poppet's two states held, the
+    monodromy cost a quarter of a solve). The denominator D = I - A/2 + A^2/10 - A^3/120 is
+    within 0.14 of the identity at that norm, so D^-1 N is solved by elimination without
+    pivoting: a pivoting solve compiled for 0.7 s more of a cold start. D = [[D_A, D_B], [0,
+    I]] in the rows and columns that are (are not) among ``rows``, and so is N: the
+    solution's rows are D_A^-1 [N_A, N_B - D_B]."""
+    n = T.shape[1]
     norm = 0.0
     for j in range(n):
         col = 0.0
-        for i in range(n):
-            col += abs(M[i, j])
+        for a in range(m):
+            col += abs(T[a, j])
         norm = max(norm, col)
     squarings = 0
     if norm > 0.25:
         squarings = int(math.ceil(math.log2(norm / 0.25)))
     scale = 0.5**squarings
-    for i in range(n):
+    for a in range(m):
         for j in range(n):
-            work1[i, j] = M[i, j] * scale
-    matmul(work1, work1, work2)  # A^2
-    matmul(work2, work1, work3)  # A^3
-    # numerator N = I + A/2 + A^2/10 + A^3/120 (into out), denominator D (into work4)
-    for i in range(n):
+            T[a, j] *= scale
+    for target, left in ((A2, T), (A3, A2)):  # A^2 = A A, A^3 = A A^2 (their nonzero rows)
+        for a in range(m):
+            for j in range(n):
+                acc = 0.0
+                for b in range(m):
+                    acc += T[a, rows[b]] * left[b, j]
+                target[a, j] = acc
+    for a in range(m):
         for j in range(n):
-            even = 0.1 * work2[i, j]
-            odd = 0.5 * work1[i, j] + work3[i, j] / 120.0
-            if i == j:
+            even = 0.1 * A2[a, j]
+            odd = 0.5 * T[a, j] + A3[a, j] / 120.0
+            if j == rows[a]:
                 even += 1.0
-            out[i, j] = even + odd
-            work4[i, j] = even - odd
-    # D X = N by Gauss-Jordan elimination, X into out
-    for col in range(n):
-        inv = 1.0 / work4[col, col]
+            out[a, j] = even + odd
+            D[a, j] = even - odd
+            if rows[n + j] < 0:  # N_B - D_B
+                out[a, j] -= D[a, j]
+    for b in range(m):  # Gauss-Jordan on D_A, the pivots on its diagonal
+        pivot = rows[b]
+        inv = 1.0 / D[b, pivot]
         for j in range(n):
-            work4[col, j] *= inv
-            out[col, j] *= inv
-        for r in range(n):
-            if r != col:
-                factor = work4[r, col]
+            D[b, j] *= inv
+            out[b, j] *= inv
+        for r in range(m):
+            if r != b:
+                factor = D[r, pivot]
                 if factor != 0.0:
                     for j in range(n):
-                        work4[r, j] -= factor * work4[col, j]
-                        out[r, j] -= factor * out[col, j]
-    for _ in range(squarings):
-        matmul(out, out, work2)
-        for i in range(n):
+                        D[r, j] -= factor * D[b, j]
+                        out[r, j] -= factor * out[b, j]
+    for _ in range(squarings):  # X^2's rows: X_A X + [0, X_B]
+        for a in range(m):
             for j in range(n):
-                out[i, j] = work2[i, j]
+                acc = out[a, j] if rows[n + j] < 0 else 0.0
+                for b in range(m):
+                    acc += out[a, rows[b]] * out[b, j]
+                A2[a, j] = acc
+        for a in range(m):
+            for j in range(n):
+                out[a, j] = A2[a, j]
 
 
 @nb.njit(**INNER)
 def magnus_step(rhs, jac, has_jac, psi, c0, s0, h, x, x_new, f_old, f_new, mode, p, phi, J1, J2, omega, E,
-                xs, xg, fa, fb, w1, w2, w3, w4, xscale):
+                xs, xg, fa, fb, w1, w2, w3, rows, xscale):
     """Advance Phi over one step by the fourth-order Magnus method on the two Gauss points;
     the state there is the cubic Hermite interpolant of the step (fourth order too).
-    Returns the function evaluations the Jacobians cost."""
+    Only the rows of Phi whose states move change (:func:`expm_rows`). Returns the
+    function evaluations the Jacobians cost."""
     n = x.size
     evals = 0
     for g in range(2):
@@ -442,23 +477,35 @@ def magnus_step(rhs, jac, has_jac, psi, c0, s0, h, x, x_new, f_old, f_new, mode,
         factor = math.exp(0.5 * h * (J1[0, 0] + J2[0, 0]))
         phi[0, 0] *= factor
         return evals
+    m = active_rows(J1, J2, rows)
+    if m == 0:
+        return evals
     k = math.sqrt(3.0) / 12.0 * h * h
-    matmul(J2, J1, w1)
-    matmul(J1, J2, w2)
-    # exp(Omega) in the states' scales, D^-1 Omega D with D = diag(xscale): the same
-    # exponential, but the norm that sets the squarings is the dynamics' (h |lambda|), not
-    # that of the units (Pa per m of poppet lift would cost thirty squarings a step)
-    for i in range(n):
+    # Omega = h/2 (J1 + J2) + k [J2, J1], its nonzero rows, in the states' scales: D^-1 Omega D
+    # with D = diag(xscale) has the same exponential, but the norm that sets the squarings
+    # is the dynamics' (h |lambda|), not that of the units (Pa per m of poppet lift would
+    # cost thirty squarings a step)
+    for a in range(m):
+        i = rows[a]
         for j in range(n):
-            omega[i, j] = (0.5 * h * (J1[i, j] + J2[i, j]) + k * (w1[i, j] - w2[i, j])) * xscale[j] / xscale[i]
-    expm_small(omega, E, w1, w2, w3, w4)
-    for i in range(n):
+            commutator = 0.0
+            for b in range(m):
+                q = rows[b]
+                commutator += J2[i, q] * J1[q, j] - J1[i, q] * J2[q, j]
+            omega[a, j] = (0.5 * h * (J1[i, j] + J2[i, j]) + k * commutator) * xscale[j] / xscale[i]
+    expm_rows(omega, m, rows, E, w1, w2, w3)
+    for a in range(m):
         for j in range(n):
-            E[i, j] *= xscale[i] / xscale[j]
-    matmul(E, phi, w1)
-    for i in range(n):
+            E[a, j] *= xscale[rows[a]] / xscale[j]
+    for a in range(m):  # Phi's moving rows <- exp(Omega)'s rows times Phi
         for j in range(n):
-            phi[i, j] = w1[i, j]
+            acc = 0.0
+            for q in range(n):
+                acc += E[a, q] * phi[q, j]
+            w1[a, j] = acc
+    for a in range(m):
+        for j in range(n):
+            phi[rows[a], j] = w1[a, j]
     return evals
 
 
@@ -951,7 +998,8 @@ def integrate(rhs, jac, signals, switches, transition, both, p, x, mode, psi0, s
     x_start = np.zeros(n)
     mode_before = mode.copy()
     mode_work = mode.copy()
-    mats = np.zeros((8, n, n))
+    mats = np.zeros((7, n, n))
+    moving = np.zeros(2 * n, dtype=np.int64)  # the monodromy's moving rows (magnus_step)
     fa = np.zeros(n)
     fb = np.zeros(n)
     xg = np.zeros(n)
@@ -1095,7 +1143,7 @@ def integrate(rhs, jac, signals, switches, transition, both, p, x, mode, psi0, s
         if variational:
             njev += magnus_step(rhs, jac, has_jac, psi, c0, s0, h_try, x, x_new, K[0], f_new, mode, p, phi,
                                 mats[0], mats[1], mats[2], mats[3], xs, xg, fa, fb, mats[4], mats[5], mats[6],
-                                mats[7], xscale)
+                                moving, xscale)
         psi_start = psi
         psi = stop if lands else psi + h_try
         for i in range(n):

@@ -676,7 +676,8 @@ def integrate_radau(rhs, jac, signals, switches, transition, both, p, x, mode, p
     g_b = np.zeros(max(n_sw, 1))
     mode_before = mode.copy()
     mode_work = mode.copy()
-    mats = np.zeros((8, n, n))
+    mats = np.zeros((7, n, n))
+    moving = np.zeros(2 * n, dtype=np.int64)  # the monodromy's moving rows (magnus_step)
     n_ext = ext.size
     width = 2 + 4 * n
     store = np.zeros((max(n_ext, 1) * 2 * SLOTS, width))
@@ -819,7 +820,7 @@ def integrate_radau(rhs, jac, signals, switches, transition, both, p, x, mode, p
                 nfev += 3
         if variational:
             njev += magnus_step(rhs, jac, has_jac, psi, c0, s0, h_try, x, x_new, f, f_new, mode, p, phi, mats[0],
-                                mats[1], mats[2], mats[3], xs, xg, fa, fb, mats[4], mats[5], mats[6], mats[7], xscale)
+                                mats[1], mats[2], mats[3], xs, xg, fa, fb, mats[4], mats[5], mats[6], moving, xscale)
         psi_start = psi
         psi = stop if lands else psi + h_try
         for i in range(n):
