@@ -141,3 +141,49 @@ def test_the_integrators_keep_their_tolerance_and_order_through_the_crossings(na
     assert np.max(errors / rtols) < 3.0, errors / rtols
     order = -np.polyfit(np.log(work), np.log(errors), 1)[0]
     assert order > (6.5 if integrator == "DOP853" else 4.0), order  # the methods' orders: 8 and 5
+
+
+# ----------------------------------------------------------------------------- grazing events
+@nb.njit
+def _dip_at(kinds, g_old, g_mid, g_new):
+    return it.dip_at(kinds, g_old, g_mid, g_new)
+
+
+def test_a_dip_of_an_event_switch_inside_a_step_is_found_from_its_middle():
+    event = np.array([it.EVENT])
+    land = np.array([it.LAND])
+
+    def dip(g0, gm, g1, kinds=event):
+        return _dip_at(kinds, np.array([g0]), np.array([gm]), np.array([g1]))
+
+    assert dip(1.0, -0.1, 1.0) == (0.5, True)  # below zero at the middle
+    assert dip(1.0, 0.2, 1.0)[0] > 1.0  # the parabola stays above zero
+    theta, certain = dip(0.1, 0.05, 0.9)  # its lowest point, 0.278, is below zero: to be checked there
+    assert theta == pytest.approx(1.0 / 3.6) and not certain
+    assert dip(-1.0, -2.0, -1.0)[0] > 1.0  # below zero at both ends: no crossing of an EVENT switch
+    assert dip(1.0, -0.1, 1.0, land)[0] > 1.0  # LAND switches are landed on where their ends show it
+
+
+# a chattering poppet (1 g, damping ratio 0.7) whose lift grazes the seat: the case the
+# cross-check study (benchmarks/study_crosscheck.py, seed 11) found DOP853 and Radau to differ on
+GRAZING = {"activity": {"kind": "harmonic", "order": 3, "amplitude": 0.075, "phase_deg": 291.9},
+           "damper": {"model": "two-chamber", "charge_pressure": 2e6, "leakage": 1e-11},
+           "fluid": {"air_fraction": 0.02},
+           "relief": {"model": "dynamic", "max_area": 3e-5, "crack_pressure": 4e6, "full_open_pressure": 4.8e6,
+                      "mass": 0.001, "seat_diameter": 0.006, "damping_ratio": 0.7},
+           "replenishment": {"pressure": 5e5, "crack_pressure": 2e4, "area": 2e-5}}
+
+
+def test_the_explicit_integrator_does_not_step_over_a_poppet_grazing_its_seat():
+    """DOP853 at rtol 1e-8 stepped over two seatings a cycle (the lift back above zero at the
+    step's end): its peak force was 3.7e-4 above Radau's at 1e-10, and it met it only at 1e-11."""
+    from semidamp.solvers.compiled import CompiledShooting
+
+    model = sd.load_case(GRAZING).model()
+    reference = CompiledShooting(rtol=1e-10, tolerance=1e-10, integrator="Radau").solve(model).summary(8)
+    for rtol in (1e-8, 1e-9):
+        summary = CompiledShooting(rtol=rtol, tolerance=rtol, integrator="DOP853").solve(model).summary(8)
+        assert summary.peak_force == pytest.approx(reference.peak_force, rel=1e-7), rtol
+        gap = np.hypot(summary.harmonics.cos - reference.harmonics.cos, summary.harmonics.sin - reference.harmonics.sin)
+        assert gap.max() <= 1e-7 * reference.peak_force, rtol
+        assert summary.work_per_cycle == pytest.approx(reference.work_per_cycle, rel=1e-7), rtol

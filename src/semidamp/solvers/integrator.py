@@ -569,6 +569,74 @@ def _crossed(kind, g_old, g_new):
 
 
 @nb.njit(**INNER)
+def may_dip(sw_kind, g_old, g_new):
+    """Whether some EVENT switch is above zero at both ends of a step: it may have dipped to
+    zero and back inside it (a poppet grazing its seat), which the ends do not show."""
+    for k in range(sw_kind.size):
+        if sw_kind[k] == EVENT and g_old[k] > 0.0 and g_new[k] > 0.0:
+            return True
+    return False
+
+
+@nb.njit(**INNER)
+def dip_at(sw_kind, g_old, g_mid, g_new):
+    """(fraction of the step, certain) of the first dip of an EVENT switch to zero or below
+    inside a step, from its values at the step's start, middle and end: the middle itself
+    when it is at or below zero (certain), else the lowest point of the parabola through the
+    three when that is (to be checked there); (2, False) when none."""
+    best, certain = 2.0, False
+    for k in range(sw_kind.size):
+        g0, gm, g1 = g_old[k], g_mid[k], g_new[k]
+        if sw_kind[k] != EVENT or not (g0 > 0.0 and g1 > 0.0):
+            continue
+        if gm <= 0.0:
+            if 0.5 < best or not certain:
+                best, certain = 0.5, True
+            continue
+        a = 2.0 * g0 - 4.0 * gm + 2.0 * g1  # g = g0 + b theta + a theta^2
+        b = -3.0 * g0 + 4.0 * gm - g1
+        if a > 0.0:
+            theta = -b / (2.0 * a)
+            if 0.0 < theta < 1.0 and g0 + theta * (b + a * theta) <= 0.0 and theta < best and not certain:
+                best = theta
+    return best, certain
+
+
+@nb.njit(**INNER)
+def hermite_state(x, f0, x1, f1, h, theta, out):
+    """The cubic Hermite interpolant of a step at ``theta`` (no evaluations)."""
+    h00 = (1.0 + 2.0 * theta) * (1.0 - theta) ** 2
+    h10 = theta * (1.0 - theta) ** 2
+    h01 = theta * theta * (3.0 - 2.0 * theta)
+    h11 = theta * theta * (theta - 1.0)
+    for i in range(x.size):
+        out[i] = h00 * x[i] + h10 * h * f0[i] + h01 * x1[i] + h11 * h * f1[i]
+
+
+@nb.njit(**INNER)
+def _grazed(switches, psi, c0, s0, x, f, x_new, f_new, h, mode, p, sw_kind, g_old, g_new, xs, g_mid):
+    """The fraction of a DOP853 step to take instead, so that it ends in a dip of an EVENT
+    switch (see :func:`dip_at`), or 0: its switches at the middle and at the dip's lowest
+    point on the step's Hermite interpolant, one or two evaluations of the switches and none
+    of the right-hand side."""
+    hermite_state(x, f, x_new, f_new, h, 0.5, xs)
+    cs, sn = rotate(c0, s0, 0.5 * h)
+    switches(psi + 0.5 * h, cs, sn, xs, mode, p, g_mid)
+    theta, certain = dip_at(sw_kind, g_old, g_mid, g_new)
+    if theta > 1.0:
+        return 0.0
+    if certain:
+        return theta
+    hermite_state(x, f, x_new, f_new, h, theta, xs)
+    cs, sn = rotate(c0, s0, theta * h)
+    switches(psi + theta * h, cs, sn, xs, mode, p, g_mid)
+    for k in range(sw_kind.size):
+        if sw_kind[k] == EVENT and g_old[k] > 0.0 and g_mid[k] <= 0.0:
+            return theta
+    return 0.0
+
+
+@nb.njit(**INNER)
 def _settle(switches, transition, psi, c, s, x, mode, p, g, sw_kind):
     """Apply the transitions of EVENT switches at or below zero (a start on a switching
     surface, or a transition that lands on another one), a bounded number of times.
@@ -1098,6 +1166,16 @@ def integrate(rhs, jac, signals, switches, transition, both, p, x, mode, psi0, s
         if n_sw > 0:
             cs, sn = rotate(c0, s0, h_try)
             switches(psi + h_try, cs, sn, x_new, mode, p, g_new)
+            if may_dip(sw_kind, g_old, g_new):
+                # an EVENT switch above zero at both ends may have dipped through zero in
+                # between: measured on a buzzing poppet at rtol 1e-9, DOP853 stepped over two
+                # seatings a cycle that Radau found, and its peak force was 3.7e-4 off
+                fraction = _grazed(switches, psi, c0, s0, x, f, x_new, K[N_STAGES], h_try, mode, p, sw_kind, g_old,
+                                   g_new, xs, g_b)
+                if fraction > 0.0:
+                    counters[COUNT_REJECTED] += 1
+                    h = fraction * h_try
+                    continue
             event, h_land, evals, dense = _land(rhs, signals, both, switches, psi, c0, s0, x, f, h_try, mode, p, K,
                                                 xs, x_new, sig, QI, harm, integ, n_orders, n_quad, buf, sw_kind,
                                                 sw_tol, g_old, g_new, F, g_a, x_land, f_land, q_part, counters)

@@ -54,7 +54,9 @@ from semidamp.solvers.integrator import (
     _event,
     _record_grid,
     _settle,
+    dip_at,
     magnus_step,
+    may_dip,
     quadrature_integrands,
     quadrature_tolerances,
     rotate,
@@ -506,6 +508,26 @@ def _root(switches, Q, x, psi, c0, s0, h, mode, p, k, g_start, g_end, tol, xs, g
 
 
 @nb.njit(**INNER)
+def _grazed(switches, psi, c0, s0, x, Q, h, mode, p, sw_kind, g_old, g_new, xs, g_mid):
+    """:func:`semidamp.solvers.integrator._grazed` on the collocation polynomial ``Q``."""
+    dense_at(Q, x, 0.5, xs)
+    cs, sn = rotate(c0, s0, 0.5 * h)
+    switches(psi + 0.5 * h, cs, sn, xs, mode, p, g_mid)
+    theta, certain = dip_at(sw_kind, g_old, g_mid, g_new)
+    if theta > 1.0:
+        return 0.0
+    if certain:
+        return theta
+    dense_at(Q, x, theta, xs)
+    cs, sn = rotate(c0, s0, theta * h)
+    switches(psi + theta * h, cs, sn, xs, mode, p, g_mid)
+    for k in range(sw_kind.size):
+        if sw_kind[k] == EVENT and g_old[k] > 0.0 and g_mid[k] <= 0.0:
+            return theta
+    return 0.0
+
+
+@nb.njit(**INNER)
 def _land(rhs, jac, has_jac, switches, psi, c0, s0, x, f, h_full, theta, mode, p, atol, rtol, newton_tol, J, lu_r,
           piv_r, lu_c, piv_c, Z, W, dW, F, xs, x_new, f_new, Q_old, Q_full, rs, fr, fc, fa, fb, xscale, scale, err, k,
           g_old, g_new, sw_tol, counters):
@@ -776,6 +798,13 @@ def integrate_radau(rhs, jac, signals, switches, transition, both, p, x, mode, p
         if n_sw > 0:
             cs, sn = rotate(c0, s0, h_try)
             switches(psi + h_try, cs, sn, x_new, mode, p, g_new)
+            if may_dip(sw_kind, g_old, g_new):  # (see the explicit integrator's)
+                fraction = _grazed(switches, psi, c0, s0, x, Q_try, h_try, mode, p, sw_kind, g_old, g_new, xs, g_b)
+                if fraction > 0.0:
+                    counters[COUNT_ACCEPTED] -= 1  # (counted above: taken again shorter instead)
+                    counters[COUNT_REJECTED] += 1
+                    h = fraction * h_try
+                    continue
             theta_best = 2.0
             for k in range(n_sw):
                 if _crossed(sw_kind[k], g_old[k], g_new[k]):
