@@ -103,3 +103,19 @@ def test_the_compiled_system_checks_its_layout():
     with pytest.raises(sd.InputError, match="signal index 4"):
         CompiledSystem(Kernels(duffing_rhs, duffing_signals), PARAMS, ("a", "b"), np.ones(2), np.zeros(2), ("x",),
                        np.ones(1), harmonic_signals=(4,))
+
+
+def test_numpy_s_fortran_wrapper_generator_loads_on_first_use_not_at_start_up():
+    """SciPy, imported when Numba loads its first cached function, copies NumPy's namespace:
+    numpy.f2py is imported then unless deferred (0.07-0.1 s of a warm `semidamp solve`)."""
+    import subprocess
+    import sys
+
+    script = ("import sys, semidamp.models.kernels, scipy.linalg\n"
+              "assert 'numpy.f2py.crackfortran' not in sys.modules, 'f2py was loaded at start-up'\n"
+              "import numpy\n"
+              "assert callable(numpy.f2py.run_main)\n"  # first use: loaded now
+              "assert 'numpy.f2py.crackfortran' in sys.modules\n"
+              "from numpy.f2py import crackfortran\n")
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr

@@ -49,6 +49,31 @@ from numba.extending import intrinsic
 
 from semidamp.errors import InputError
 
+
+def _defer_numpy_f2py() -> None:
+    """Load ``numpy.f2py`` (NumPy's Fortran wrapper generator) on its first use instead of
+    at start-up. Numba's first load of a cached function imports SciPy's BLAS, and SciPy's
+    array-API layer copies NumPy's namespace, which imports ``numpy.f2py``: 0.07-0.1 s of
+    the about 1 s a warm ``semidamp solve`` takes (its parser compiles its regular
+    expressions at import). semidamp never uses it; whoever does gets it loaded on first
+    attribute access (the standard library's ``importlib.util.LazyLoader``)."""
+    import importlib.util
+    import sys
+
+    if "numpy.f2py" in sys.modules:
+        return
+    spec = importlib.util.find_spec("numpy.f2py")
+    if spec is None or spec.loader is None:
+        return
+    spec.loader = importlib.util.LazyLoader(spec.loader)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["numpy.f2py"] = module
+    spec.loader.exec_module(module)
+    np.f2py = module  # (else NumPy's module __getattr__ imports it again, and finds it half-made)
+
+
+_defer_numpy_f2py()
+
 VECTOR = types.float64[::1]
 MODES = types.int64[::1]
 MATRIX = types.float64[:, ::1]
