@@ -603,23 +603,32 @@ def dip_at(sw_kind, g_old, g_mid, g_new):
 
 
 @nb.njit(**INNER)
-def hermite_state(x, f0, x1, f1, h, theta, out):
-    """The cubic Hermite interpolant of a step at ``theta`` (no evaluations)."""
-    h00 = (1.0 + 2.0 * theta) * (1.0 - theta) ** 2
-    h10 = theta * (1.0 - theta) ** 2
-    h01 = theta * theta * (3.0 - 2.0 * theta)
-    h11 = theta * theta * (theta - 1.0)
+def cubic_at(Q, x, theta, out):
+    """x(theta) = x + Q @ (theta, theta^2, theta^3): a step's cubic interpolant (Radau's
+    collocation polynomial, or :func:`hermite_cubic`'s)."""
+    t2 = theta * theta
     for i in range(x.size):
-        out[i] = h00 * x[i] + h10 * h * f0[i] + h01 * x1[i] + h11 * h * f1[i]
+        out[i] = x[i] + Q[i, 0] * theta + Q[i, 1] * t2 + Q[i, 2] * t2 * theta
 
 
 @nb.njit(**INNER)
-def _grazed(switches, psi, c0, s0, x, f, x_new, f_new, h, mode, p, sw_kind, g_old, g_new, xs, g_mid):
-    """The fraction of a DOP853 step to take instead, so that it ends in a dip of an EVENT
-    switch (see :func:`dip_at`), or 0: its switches at the middle and at the dip's lowest
-    point on the step's Hermite interpolant, one or two evaluations of the switches and none
-    of the right-hand side."""
-    hermite_state(x, f, x_new, f_new, h, 0.5, xs)
+def hermite_cubic(x, f0, x1, f1, h, Q):
+    """Q of :func:`cubic_at` for the cubic Hermite interpolant of a step from (x, f0) to
+    (x1, f1) over h (no evaluations)."""
+    for i in range(x.size):
+        change = x1[i] - x[i]
+        Q[i, 0] = h * f0[i]
+        Q[i, 1] = 3.0 * change - h * (2.0 * f0[i] + f1[i])
+        Q[i, 2] = -2.0 * change + h * (f0[i] + f1[i])
+
+
+@nb.njit(**INNER)
+def grazed(switches, psi, c0, s0, x, Q, h, mode, p, sw_kind, g_old, g_new, xs, g_mid):
+    """The fraction of a step to take instead, so that it ends in a dip of an EVENT switch
+    (see :func:`dip_at`), or 0: its switches at the middle and at the dip's lowest point on
+    the step's cubic interpolant ``Q`` (:func:`cubic_at`), one or two evaluations of the
+    switches and none of the right-hand side."""
+    cubic_at(Q, x, 0.5, xs)
     cs, sn = rotate(c0, s0, 0.5 * h)
     switches(psi + 0.5 * h, cs, sn, xs, mode, p, g_mid)
     theta, certain = dip_at(sw_kind, g_old, g_mid, g_new)
@@ -627,7 +636,7 @@ def _grazed(switches, psi, c0, s0, x, f, x_new, f_new, h, mode, p, sw_kind, g_ol
         return 0.0
     if certain:
         return theta
-    hermite_state(x, f, x_new, f_new, h, theta, xs)
+    cubic_at(Q, x, theta, xs)
     cs, sn = rotate(c0, s0, theta * h)
     switches(psi + theta * h, cs, sn, xs, mode, p, g_mid)
     for k in range(sw_kind.size):
@@ -1068,6 +1077,7 @@ def integrate(rhs, jac, signals, switches, transition, both, p, x, mode, psi0, s
     mode_work = mode.copy()
     mats = np.zeros((7, n, n))
     moving = np.zeros(2 * n, dtype=np.int64)  # the monodromy's moving rows (magnus_step)
+    cubic = np.zeros((n, 3))  # a step's Hermite interpolant, for the switches inside it
     fa = np.zeros(n)
     fb = np.zeros(n)
     xg = np.zeros(n)
@@ -1170,8 +1180,8 @@ def integrate(rhs, jac, signals, switches, transition, both, p, x, mode, psi0, s
                 # an EVENT switch above zero at both ends may have dipped through zero in
                 # between: measured on a buzzing poppet at rtol 1e-9, DOP853 stepped over two
                 # seatings a cycle that Radau found, and its peak force was 3.7e-4 off
-                fraction = _grazed(switches, psi, c0, s0, x, f, x_new, K[N_STAGES], h_try, mode, p, sw_kind, g_old,
-                                   g_new, xs, g_b)
+                hermite_cubic(x, f, x_new, K[N_STAGES], h_try, cubic)
+                fraction = grazed(switches, psi, c0, s0, x, cubic, h_try, mode, p, sw_kind, g_old, g_new, xs, g_b)
                 if fraction > 0.0:
                     counters[COUNT_REJECTED] += 1
                     h = fraction * h_try

@@ -54,7 +54,8 @@ from semidamp.solvers.integrator import (
     _event,
     _record_grid,
     _settle,
-    dip_at,
+    cubic_at,
+    grazed,
     magnus_step,
     may_dip,
     quadrature_integrands,
@@ -280,13 +281,6 @@ def dense_polynomial(Z, Q):
 
 
 @nb.njit(**INNER)
-def dense_at(Q, x, theta, out):
-    t2 = theta * theta
-    for i in range(x.size):
-        out[i] = x[i] + Q[i, 0] * theta + Q[i, 1] * t2 + Q[i, 2] * t2 * theta
-
-
-@nb.njit(**INNER)
 def dense_quadrature(signals, psi, c0, s0, x, Q, theta_end, h_part, mode, p, sig, harm, integ, n_orders, QI, quad, xs,
                      n_quad):
     """quad += the integral over the first ``theta_end`` of a step (h_part long) by 3-point
@@ -296,7 +290,7 @@ def dense_quadrature(signals, psi, c0, s0, x, Q, theta_end, h_part, mode, p, sig
     nodes = (0.5 - math.sqrt(0.15), 0.5, 0.5 + math.sqrt(0.15))
     weights = (5.0 / 18.0, 8.0 / 18.0, 5.0 / 18.0)
     for r in range(3):
-        dense_at(Q, x, nodes[r] * theta_end, xs)
+        cubic_at(Q, x, nodes[r] * theta_end, xs)
         cs, sn = rotate(c0, s0, nodes[r] * h_part)
         signals(psi + nodes[r] * h_part, cs, sn, xs, mode, p, sig)
         quadrature_integrands(sig, cs, sn, harm, integ, n_orders, QI[r])
@@ -484,7 +478,7 @@ def _root(switches, Q, x, psi, c0, s0, h, mode, p, k, g_start, g_end, tol, xs, g
         theta = tb - vb * (tb - ta) / (vb - va) if vb != va else 0.5 * (ta + tb)
         if not (ta < theta < tb):
             theta = 0.5 * (ta + tb)
-        dense_at(Q, x, theta, xs)
+        cubic_at(Q, x, theta, xs)
         cs, sn = rotate(c0, s0, theta * h)
         switches(psi + theta * h, cs, sn, xs, mode, p, g_work)
         v = g_work[k]
@@ -508,26 +502,6 @@ def _root(switches, Q, x, psi, c0, s0, h, mode, p, k, g_start, g_end, tol, xs, g
 
 
 @nb.njit(**INNER)
-def _grazed(switches, psi, c0, s0, x, Q, h, mode, p, sw_kind, g_old, g_new, xs, g_mid):
-    """:func:`semidamp.solvers.integrator._grazed` on the collocation polynomial ``Q``."""
-    dense_at(Q, x, 0.5, xs)
-    cs, sn = rotate(c0, s0, 0.5 * h)
-    switches(psi + 0.5 * h, cs, sn, xs, mode, p, g_mid)
-    theta, certain = dip_at(sw_kind, g_old, g_mid, g_new)
-    if theta > 1.0:
-        return 0.0
-    if certain:
-        return theta
-    dense_at(Q, x, theta, xs)
-    cs, sn = rotate(c0, s0, theta * h)
-    switches(psi + theta * h, cs, sn, xs, mode, p, g_mid)
-    for k in range(sw_kind.size):
-        if sw_kind[k] == EVENT and g_old[k] > 0.0 and g_mid[k] <= 0.0:
-            return theta
-    return 0.0
-
-
-@nb.njit(**INNER)
 def _land(rhs, jac, has_jac, switches, psi, c0, s0, x, f, h_full, theta, mode, p, atol, rtol, newton_tol, J, lu_r,
           piv_r, lu_c, piv_c, Z, W, dW, F, xs, x_new, f_new, Q_old, Q_full, rs, fr, fc, fa, fb, xscale, scale, err, k,
           g_old, g_new, sw_tol, counters):
@@ -541,7 +515,7 @@ def _land(rhs, jac, has_jac, switches, psi, c0, s0, x, f, h_full, theta, mode, p
     side = 0
     for _ in range(8):
         for r in range(3):
-            dense_at(Q_full, x, RC[r] * h_land / h_full, xs)
+            cubic_at(Q_full, x, RC[r] * h_land / h_full, xs)
             for i in range(n):
                 Z[r, i] = xs[i] - x[i]
         rs[RS_GIVEN_GUESS] = 1.0
@@ -604,11 +578,11 @@ def _refine(signals, e, sense, index, row, store, store_mode, p, extremes, xs, x
     best_t, best_v = 0.0, -math.inf
     t1 = b - ratio * (b - a)
     t2 = a + ratio * (b - a)
-    dense_at(Q, x0, t1, xs)
+    cubic_at(Q, x0, t1, xs)
     cs, sn = rotate(c0, s0, t1 * h)
     signals(psi + t1 * h, cs, sn, xs, mode, p, sig)
     v1 = sign * sig[index]
-    dense_at(Q, x0, t2, xs)
+    cubic_at(Q, x0, t2, xs)
     cs, sn = rotate(c0, s0, t2 * h)
     signals(psi + t2 * h, cs, sn, xs, mode, p, sig)
     v2 = sign * sig[index]
@@ -618,7 +592,7 @@ def _refine(signals, e, sense, index, row, store, store_mode, p, extremes, xs, x
                 best_t, best_v = t1, v1
             b, t2, v2 = t2, t1, v1
             t1 = b - ratio * (b - a)
-            dense_at(Q, x0, t1, xs)
+            cubic_at(Q, x0, t1, xs)
             cs, sn = rotate(c0, s0, t1 * h)
             signals(psi + t1 * h, cs, sn, xs, mode, p, sig)
             v1 = sign * sig[index]
@@ -627,7 +601,7 @@ def _refine(signals, e, sense, index, row, store, store_mode, p, extremes, xs, x
                 best_t, best_v = t2, v2
             a, t1, v1 = t1, t2, v2
             t2 = a + ratio * (b - a)
-            dense_at(Q, x0, t2, xs)
+            cubic_at(Q, x0, t2, xs)
             cs, sn = rotate(c0, s0, t2 * h)
             signals(psi + t2 * h, cs, sn, xs, mode, p, sig)
             v2 = sign * sig[index]
@@ -799,7 +773,7 @@ def integrate_radau(rhs, jac, signals, switches, transition, both, p, x, mode, p
             cs, sn = rotate(c0, s0, h_try)
             switches(psi + h_try, cs, sn, x_new, mode, p, g_new)
             if may_dip(sw_kind, g_old, g_new):  # (see the explicit integrator's)
-                fraction = _grazed(switches, psi, c0, s0, x, Q_try, h_try, mode, p, sw_kind, g_old, g_new, xs, g_b)
+                fraction = grazed(switches, psi, c0, s0, x, Q_try, h_try, mode, p, sw_kind, g_old, g_new, xs, g_b)
                 if fraction > 0.0:
                     counters[COUNT_ACCEPTED] -= 1  # (counted above: taken again shorter instead)
                     counters[COUNT_REJECTED] += 1
@@ -828,7 +802,7 @@ def integrate_radau(rhs, jac, signals, switches, transition, both, p, x, mode, p
                 else:
                     # a Newton solve of the shorter step can fail right at a sqrt corner; the
                     # collocation polynomial of the step taken cannot
-                    dense_at(Q_try, x, theta_best, x_new)
+                    cubic_at(Q_try, x, theta_best, x_new)
                     h_try = theta_best * h_try
                     cs, sn = rotate(c0, s0, h_try)
                     rhs(psi + h_try, cs, sn, x_new, mode, p, f_new)
