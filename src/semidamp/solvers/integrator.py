@@ -589,9 +589,8 @@ def dip_at(sw_kind, g_old, g_mid, g_new):
         g0, gm, g1 = g_old[k], g_mid[k], g_new[k]
         if sw_kind[k] != EVENT or not (g0 > 0.0 and g1 > 0.0):
             continue
-        if gm <= 0.0:
-            if 0.5 < best or not certain:
-                best, certain = 0.5, True
+        if gm <= 0.0:  # (a dip before the middle, of another switch, is looked for in the shorter step)
+            best, certain = 0.5, True
             continue
         a = 2.0 * g0 - 4.0 * gm + 2.0 * g1  # g = g0 + b theta + a theta^2
         b = -3.0 * g0 + 4.0 * gm - g1
