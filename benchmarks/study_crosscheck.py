@@ -12,7 +12,9 @@ valves, which the model reports by design) is counted apart.
 
 It found, in this order: Newton moving a seated poppet's lift (spurious orbits up to 0.9 of
 the peak away), the extreme estimate of a step that ended on a switch, a second-order actuator
-chattering at its rate limit, and check-valve cases that could not be built.
+chattering at its rate limit, check-valve cases that could not be built, and (seed 11) a
+chattering poppet grazing its seat inside one step, which DOP853 stepped over (its peak force
+3.7e-4 off Radau's at rtol 1e-9).
 """
 
 from __future__ import annotations
