@@ -29,9 +29,13 @@ class SolverReport:
 
     ``residual`` is the periodicity residual max|x(2 pi) - x(0)| relative to the state
     scale; ``nfev`` counts right-hand-side evaluations, ``periods`` integrated periods.
-    ``monodromy`` is the monodromy matrix d x(psi_0 + 2 pi) / d x(psi_0) of the orbit and
+    ``monodromy`` is the monodromy matrix d x(psi_0 + 2 pi) / d x(psi_0) of the orbit, with
+    psi_0 = ``monodromy_azimuth_deg`` (where the solver's last period starts: 0 for the SciPy
+    solvers, the end of the run-in for the compiled one, which starts its Newton window on
+    the first crossing of dp = 0 or once the guess's transient has decayed), and
     ``floquet_multipliers`` its eigenvalues (re, im), largest first: inside the unit circle
-    the orbit is stable, a multiplier 1 belongs to a conserved quantity. ``status`` is
+    the orbit is stable, a multiplier 1 belongs to a conserved quantity. The eigenvalues are
+    the same from any psi_0; the matrix and its eigenvectors are those at psi_0. ``status`` is
     ``"ok"``, ``"not-converged"`` or ``"invalid-input"`` (the solution left the model's
     valid range, e.g. a chamber pressure below the floor). ``events`` counts the mode
     changes (a poppet seating or lifting) and switch landings of the last period.
@@ -52,6 +56,7 @@ class SolverReport:
     monodromy: tuple[tuple[float, ...], ...] | None = None
     floquet_multipliers: tuple[tuple[float, float], ...] = ()
     events: int = 0
+    monodromy_azimuth_deg: float = 0.0
 
     def to_dict(self) -> dict[str, Any]:
         out = asdict(self)

@@ -259,3 +259,39 @@ def test_newton_removes_the_integrator_s_drift_off_the_chambers_mass():
     solver = CompiledShooting(rtol=1e-9, tolerance=1e-9, integrator="DOP853", raise_on_failure=False)
     report = solver.solve(sd.load_case(friction).model()).report
     assert report.converged and report.iterations <= 5, report.message
+
+
+def test_the_compiled_monodromy_is_the_period_map_s_from_its_reported_azimuth():
+    """The compiled solver's last Newton window starts at the end of its run-in, not at psi = 0;
+    its monodromy M is that window's (report.monodromy_azimuth_deg). Against differences of the
+    compiled marching from the orbit at psi = 0 (A = dx(psi_w)/dx(0), F = dx(2 pi)/dx(0)):
+    M A = A F, since both are dx(psi_w + 2 pi)/dx(0). On this case M and F differ by 0.12
+    (scaled), with the same eigenvalues; M A - A F is M's own error (fourth-order Magnus
+    steps), measured 1.9e-4, 4.0e-5 and 6.5e-6 at rtol 1e-8, 1e-10 and 1e-12, whatever the
+    differences' step (1e-5 or 1e-6 of the scale)."""
+    import math
+
+    from semidamp.solvers.compiled import CompiledShooting
+
+    model = sd.load_case(TWO_CHAMBERS).model()
+    system = model.compiled()
+    solution = CompiledShooting(rtol=1e-10, tolerance=1e-10, integrator="DOP853").solve(model)
+    psi_w = math.radians(solution.report.monodromy_azimuth_deg)
+    assert 0.1 < psi_w < 2 * math.pi
+    M = np.array(solution.report.monodromy)
+    fine = CompiledShooting(rtol=1e-12, tolerance=1e-12, integrator="DOP853")
+    x0, mode0 = solution.periodic_state, solution.periodic_mode
+    scale = np.asarray(system.state_scale, dtype=float)
+    A, F = np.zeros_like(M), np.zeros_like(M)
+    for j in range(x0.size):
+        h = 1e-6 * scale[j]
+        up, down = x0.copy(), x0.copy()
+        up[j] += h
+        down[j] -= h
+        ends_up, _ = fine.sample(system, up, mode0, np.array([psi_w, 2 * math.pi]))
+        ends_down, _ = fine.sample(system, down, mode0, np.array([psi_w, 2 * math.pi]))
+        A[:, j], F[:, j] = ((ends_up - ends_down) / (2 * h)).T
+    scaled = np.diag(1.0 / scale)  # D^-1 X D: every entry in the states' scales
+    A, F, M = (scaled @ X @ np.diag(scale) for X in (A, F, M))
+    assert np.abs(M @ A - A @ F).max() < 1e-4
+    assert np.abs(M - F).max() > 1e-2  # (the test tells the azimuths apart)

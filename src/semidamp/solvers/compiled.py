@@ -191,7 +191,8 @@ class CompiledShooting(AbstractPeriodicSolver):
                             integrator, self.rtol, status=kind,
                             monodromy=None if monodromy is None else tuple(map(tuple, monodromy)),
                             floquet_multipliers=floquet_multipliers(monodromy),
-                            events=int(outcome.out[pr.OUT_EVENTS]))
+                            events=int(outcome.out[pr.OUT_EVENTS]),
+                            monodromy_azimuth_deg=math.degrees(float(outcome.out[pr.OUT_PSI_W])))
 
     def _solve(self, model, x0=None) -> PeriodicSolution:
         system = model.compiled()
