@@ -2,7 +2,9 @@
 
 Run as ``python benchmarks/study_crosscheck.py [--seed N] [--seconds S]``. It draws cases of
 the real damper (two chambers at a charge pressure, air, static or dynamic relief, actuators
-with rate limits, check valves, leakage, seal friction, a harmonic schedule) and solves each
+with rate limits, check valves, leakage, seal friction; a harmonic, piecewise cubic or
+multiharmonic schedule, saturated or not; a two-harmonic stroke, or the reference blade's
+lag hinge moving the damper) and solves each
 with the compiled DOP853 and the compiled Radau at rtol = tolerance = 1e-9. Two independent
 integrations of one orbit agree to about that, so a case whose harmonics, W_PC or peak force
 differ by more than 1e-6 (of the peak, relative) is a defect or an ill-conditioned orbit
@@ -14,7 +16,8 @@ It found, in this order: Newton moving a seated poppet's lift (spurious orbits u
 the peak away), the extreme estimate of a step that ended on a switch, a second-order actuator
 chattering at its rate limit, check-valve cases that could not be built, and (seed 11) a
 chattering poppet grazing its seat inside one step, which DOP853 stepped over (its peak force
-3.7e-4 off Radau's at rtol 1e-9).
+3.7e-4 off Radau's at rtol 1e-9), and (seed 23) Newton's steps taking a blade's two-chamber
+damper below zero absolute pressure, where DOP853 converged on a spurious standstill.
 """
 
 from __future__ import annotations
@@ -33,10 +36,35 @@ from semidamp.solvers.compiled import CompiledShooting
 TOLERANCE = 1e-6
 
 
+def random_activity(rng: random.Random) -> dict:
+    """A valve schedule: one harmonic (Eq. 30), a piecewise cubic one with kinks (Table 1's kind),
+    or several harmonics, these sometimes saturated at a minimum opening."""
+    draw = rng.random()
+    if draw < 0.5:
+        return {"kind": "harmonic", "order": rng.randint(1, 4), "amplitude": round(rng.uniform(0, 0.5), 3),
+                "phase_deg": round(rng.uniform(0, 360), 1)}
+    if draw < 0.8:
+        inner = sorted(rng.sample(range(10, 350, 5), rng.randint(2, 4)))
+        return {"kind": "piecewise", "azimuth_deg": [0, *inner, 360],
+                "perturbation": [0.0, *(round(rng.uniform(-0.8, 0.8), 2) for _ in inner), 0.0]}
+    orders = rng.randint(2, 3)
+    activity = {"kind": "multiharmonic", "cos": [round(rng.uniform(-0.3, 0.3), 3) for _ in range(orders)],
+                "sin": [round(rng.uniform(-0.3, 0.3), 3) for _ in range(orders)]}
+    if rng.random() < 0.5:
+        activity.update(saturate=True, minimum=rng.choice([0.3, 0.5]))
+    return activity
+
+
 def random_case(rng: random.Random) -> dict:
-    """One real-damper case; every part is drawn independently."""
-    case: dict = {"activity": {"kind": "harmonic", "order": rng.randint(1, 4),
-                               "amplitude": round(rng.uniform(0, 0.5), 3), "phase_deg": round(rng.uniform(0, 360), 1)}}
+    """One real-damper case; every part is drawn independently. About one case in eight puts
+    the damper on the reference blade's lag hinge ([rotor]: the blade moves it), one in five
+    of the others moves it by two harmonics."""
+    case: dict = {"activity": random_activity(rng)}
+    if rng.random() < 0.125:
+        case["rotor"] = {}
+    elif rng.random() < 0.2:
+        case["excitation"] = {"kind": "multiharmonic", "frequency": 3.0,
+                              "cos": [0.0, round(rng.uniform(-1, 1) * 2e-3, 5)], "sin": [0.01, 0.0]}
     if rng.random() < 0.7:
         case["damper"] = {"model": "two-chamber", "charge_pressure": rng.choice([1e6, 2e6, 3e6, 5e6])}
         if rng.random() < 0.6:
