@@ -295,3 +295,21 @@ def test_the_compiled_monodromy_is_the_period_map_s_from_its_reported_azimuth():
     A, F, M = (scaled @ X @ np.diag(scale) for X in (A, F, M))
     assert np.abs(M @ A - A @ F).max() < 1e-4
     assert np.abs(M - F).max() > 1e-2  # (the test tells the azimuths apart)
+
+
+def test_shooting_halves_a_newton_step_that_would_leave_the_model_s_domain():
+    from semidamp.solvers.shooting import step_inside
+
+    model = sd.load_case({"damper": {"model": "two-chamber", "charge_pressure": 3e6},
+                          "fluid": {"air_fraction": 0.01}}).model()
+    x, mode = np.array([3e6, 3e6]), model.initial_mode()
+    np.testing.assert_array_equal(step_inside(model, x, np.array([-1e6, 2e6]), mode), [2e6, 5e6])
+    # -4 MPa would take chamber 1 below zero absolute: halved once, to -2 MPa
+    np.testing.assert_array_equal(step_inside(model, x, np.array([-4e6, 2e6]), mode), [1e6, 4e6])
+
+
+def test_shooting_from_a_start_beyond_the_pressure_floor_is_an_error_naming_the_chamber():
+    model = sd.load_case({"damper": {"model": "two-chamber", "charge_pressure": 3e6},
+                          "fluid": {"air_fraction": 0.01}}).model()
+    with pytest.raises(sd.InputError, match=r"chamber 1 falls below fluid.min_pressure .* at psi = 0.00 deg"):
+        Shooting(rtol=1e-6, tolerance=1e-6).solve(model, np.array([-100.0, 3e6]))

@@ -410,9 +410,10 @@ class HydraulicDamper(KernelModel, AbstractDamperModel):
     def switch_message(self, k, psi):
         if k in (dk.SW_FLOOR, dk.SW_FLOOR + 1):
             chamber = 1 + k - dk.SW_FLOOR
+            why = ("a liquid without air (fluid.air_fraction = 0) would cavitate here" if not self.fluid.air_fraction
+                   else f"the air in the oil (fluid.air_fraction = {self.fluid.air_fraction:g}) does not hold it up")
             return (f"the pressure of chamber {chamber} falls below fluid.min_pressure = {self.fluid.min_pressure:g} "
-                    f"Pa (absolute) at psi = {math.degrees(psi):.2f} deg: a liquid without air (fluid.air_fraction = "
-                    f"{self.fluid.air_fraction:g}) would cavitate here. Raise damper.charge_pressure, add "
+                    f"Pa (absolute) at psi = {math.degrees(psi):.2f} deg: {why}. Raise damper.charge_pressure, add "
                     "fluid.air_fraction or [replenishment] check valves, or reduce the stroke.")
         return super().switch_message(k, psi)
 

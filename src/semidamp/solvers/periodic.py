@@ -18,6 +18,7 @@ from numba import types
 
 from semidamp.models.kernels import (
     ALLOCATING,
+    FAIL,
     INNER,
     JIT,
     compile_for,
@@ -37,6 +38,7 @@ from semidamp.solvers.integrator import (
     CI_STOP_SWITCH,
     CI_VARIATIONAL,
     COMPILE_LOCK,
+    FAILED_SWITCH,
     INFO_EVENTS,
     INFO_FAIL_PSI,
     INFO_H,
@@ -308,6 +310,47 @@ def remove_drift(gap, end_values, start_values, grad_end, xscale, inv_scale):
         gap[j] -= acc * xscale[j]
 
 
+#: Halvings of a Newton step that would leave the model's domain before the window is
+#: given up (a step of one state scale halved 30 times is a billionth of it).
+MAX_HALVINGS = 30
+
+
+@nb.njit(**INNER)
+def outside(switches, psi, x, mode, p, sw_kind, g):
+    """The first FAIL switch at or below zero at (psi, x, mode), or -1.
+
+    A FAIL switch marks the edge of the model's domain (a chamber pressure at its floor, a
+    stroke that empties a chamber); the integrators catch a crossing of it inside a window,
+    but not a window that starts beyond it. Measured: on a blade with a nearly closed valve
+    Newton's steps of one state scale (72 MPa there) took both chambers of the two-chamber
+    damper below zero absolute, where the air-laden modulus vanishes and the pressures stand
+    still, and it converged on that spurious orbit (-190 Pa all round the cycle)."""
+    if sw_kind.size == 0:
+        return -1
+    switches(psi, math.cos(psi), math.sin(psi), x, mode, p, g)
+    for k in range(sw_kind.size):
+        if sw_kind[k] == FAIL and not g[k] > 0.0:  # (a NaN is outside too)
+            return k
+    return -1
+
+
+@nb.njit(**INNER)
+def step_inside(switches, psi, x, step, mode, p, sw_kind, g):
+    """x += step, the step halved until x stays inside the model's domain (see
+    :func:`outside`). Returns the FAIL switch still at or below zero after MAX_HALVINGS, or -1."""
+    for i in range(x.size):
+        x[i] += step[i]
+    k = outside(switches, psi, x, mode, p, sw_kind, g)
+    halvings = 0
+    while k >= 0 and halvings < MAX_HALVINGS:
+        for i in range(x.size):
+            step[i] *= 0.5
+            x[i] -= step[i]
+        halvings += 1
+        k = outside(switches, psi, x, mode, p, sw_kind, g)
+    return k
+
+
 @nb.njit(**ALLOCATING)
 def solve_one(integrate, rhs, jac, signals, switches, transition, invariants, both, p, x0, mode0, kinks, pi, pf,
               xscale, harm, integ, ext, sig_scale, sw_kind, sw_scale, inv_scale, x_out, mode_out, monodromy, quad,
@@ -352,6 +395,14 @@ def solve_one(integrate, rhs, jac, signals, switches, transition, invariants, bo
     nfev = 0
     njev = 0
     events = 0
+    g_domain = np.zeros(max(sw_kind.size, 1))
+    beyond = outside(switches, 0.0, x, mode, p, sw_kind, g_domain)
+    if beyond >= 0:  # a guess outside the model's domain
+        out[OUT_STATUS] = FAILED_SWITCH
+        out[OUT_SWITCH] = beyond
+        out[OUT_FAIL_PSI] = 0.0
+        out[OUT_RESIDUAL] = math.inf
+        return
     # ---------------------------------------------------------------------- run-in
     psi_w = 0.0
     run_in = pi[PI_RUN_IN]
@@ -419,6 +470,12 @@ def solve_one(integrate, rhs, jac, signals, switches, transition, invariants, bo
     stalls = 0
     max_iterations = pi[PI_MAX_ITERATIONS]
     while iterations < max_iterations:
+        beyond = outside(switches, psi_w, x, mode, p, sw_kind, g_domain)
+        if beyond >= 0:  # Newton could not keep the window's start inside the domain
+            status = FAILED_SWITCH
+            out[OUT_SWITCH] = beyond
+            out[OUT_FAIL_PSI] = psi_w
+            break
         iterations += 1
         for i in range(n):
             xw[i] = x[i]
@@ -466,8 +523,7 @@ def solve_one(integrate, rhs, jac, signals, switches, transition, invariants, bo
                 # than its residual says, residual / (1 - mu): one more window from the
                 # Newton update removes that defect.
                 polish = False
-                for i in range(n):
-                    x[i] += step[i]
+                step_inside(switches, psi_w, x, step, mode, p, sw_kind, g_domain)
                 continue
             break
         # Newton converges quadratically down to the integrator's noise (the period's map
@@ -486,10 +542,9 @@ def solve_one(integrate, rhs, jac, signals, switches, transition, invariants, bo
         if limit > 1.0:  # far from the orbit Newton may overshoot: at most one scale a step
             for i in range(n):
                 step[i] /= limit
-        for i in range(n):
-            x[i] += step[i]
         for i in range(mode.size):
             mode[i] = mw[i]
+        step_inside(switches, psi_w, x, step, mode, p, sw_kind, g_domain)
         cf[CF_H0] = info[INFO_H]
     if status == OK and residual > tolerance:
         status = NOT_CONVERGED

@@ -17,7 +17,7 @@ import numpy as np
 
 from semidamp.errors import ConvergenceError, InputError
 from semidamp.models.base import AbstractModel
-from semidamp.models.kernels import EVENT
+from semidamp.models.kernels import EVENT, FAIL
 from semidamp.solution import PeriodicSolution, SolverReport, floquet_multipliers
 from semidamp.solvers.base import AbstractPeriodicSolver
 
@@ -43,6 +43,36 @@ def newton_step(monodromy, gap, residual, gradient, scale, invariant_scale, held
     step = np.zeros(n)
     step[free] = np.linalg.lstsq(system[:, free], rhs, rcond=None)[0] * scale[free]
     return step
+
+
+def beyond_domain(model: AbstractModel, psi: float, x: np.ndarray, mode: np.ndarray) -> int | None:
+    """The first FAIL switch of ``model`` at or below zero at (psi, x, mode): x is outside the
+    model's domain (a chamber below its pressure floor, ...), where no crossing would show it;
+    or None (the compiled solver's :func:`semidamp.solvers.periodic.outside`)."""
+    kinds = model.switch_kinds()
+    if FAIL not in kinds:
+        return None
+    g = model.switches(psi, x, mode)
+    for k, kind in enumerate(kinds):
+        if kind == FAIL and not g[k] > 0.0:
+            return k
+    return None
+
+
+#: Halvings of a Newton step that would leave the model's domain (see :func:`beyond_domain`).
+MAX_HALVINGS = 30
+
+
+def step_inside(model: AbstractModel, x: np.ndarray, step: np.ndarray, mode: np.ndarray) -> np.ndarray:
+    """x + step, the step halved until the state at psi = 0 stays inside the model's domain
+    (or MAX_HALVINGS times: the next period's start then says which switch it is beyond)."""
+    new = x + step
+    for _ in range(MAX_HALVINGS):
+        if beyond_domain(model, 0.0, new, mode) is None:
+            break
+        step = 0.5 * step
+        new = x + step
+    return new
 
 
 def keep_invariants(monodromy, start_gradient, end_gradient, scale, invariant_scale) -> np.ndarray:
@@ -130,6 +160,9 @@ class Shooting(AbstractPeriodicSolver):
         iteration = 0
         try:
             while iteration < self.max_iterations:
+                beyond = beyond_domain(model, 0.0, x, mode)
+                if beyond is not None:
+                    raise InputError(model.switch_message(beyond, 0.0))
                 iteration += 1
                 if hybrid:
                     result = self.integrate_period(model, model.rhs_in_mode, x, atol, method, mode0=mode.copy())
@@ -163,9 +196,9 @@ class Shooting(AbstractPeriodicSolver):
                 step = newton_step(monodromy, g, invariants, gradient, scale, model.invariant_scale(), held)
                 # Limit the step to the state scale: far from the orbit Newton can overshoot.
                 limit = np.max(np.abs(step) / scale)
-                x = x + (step if limit <= 1.0 else step / limit)
                 if result.mode_end is not None:
                     mode = result.mode_end.copy()
+                x = step_inside(model, x, step if limit <= 1.0 else step / limit, mode)
         except ConvergenceError as exc:
             report = SolverReport(self.name, False, iteration, residual, self.tolerance, nfev,
                                   iteration, str(exc), njev, method, status="not-converged")
