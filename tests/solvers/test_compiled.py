@@ -247,3 +247,23 @@ def test_the_peak_is_found_after_a_poppet_cracks():
         assert sampled <= peaks[integrator] * (1 + 1e-9)
         assert sampled >= peaks[integrator] * (1 - 1e-5)  # a 0.01 deg grid next to a sharp peak
     assert peaks["DOP853"] == pytest.approx(peaks["Radau"], rel=1e-8)
+
+
+def test_a_grid_finer_than_the_step_budget_is_sampled_to_its_end():
+    """Every azimuth of a grid ends a step: a grid of more azimuths than the period's step
+    budget ran out of steps before its end, and left the rest of it NaN without a word."""
+    model = sd.load_case({}).model()
+    solution = CompiledShooting(rtol=1e-6, tolerance=1e-6, max_steps=2000).solve(model)
+    grid = solution.grid(5001)
+    assert np.all(np.isfinite(grid["force"]))
+    coarse = solution.grid(11)
+    np.testing.assert_allclose(grid["force"][::500], coarse["force"], rtol=0, atol=1e-6 * solution.summary().peak_force)
+
+
+def test_a_sample_that_cannot_reach_its_last_azimuth_raises_instead_of_leaving_nan():
+    model = sd.load_case({}).model()
+    solution = CompiledShooting(rtol=1e-6, tolerance=1e-6).solve(model)
+    starved = CompiledShooting(rtol=1e-6, tolerance=1e-6, max_steps=5)
+    with pytest.raises(sd.ConvergenceError, match=r"sampling the periodic orbit stopped at psi = .* more than 5 steps"):
+        starved.sample(solution.system, solution.outcome.periodic_state, solution.outcome.periodic_mode,
+                       np.linspace(0.0, 2 * np.pi, 3))

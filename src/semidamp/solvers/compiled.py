@@ -13,7 +13,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from semidamp.errors import InputError
+from semidamp.errors import ConvergenceError, InputError
 from semidamp.models.packing import NotCompilable
 from semidamp.solution import PeriodicSolution, SolverReport, floquet_multipliers
 from semidamp.solvers import integrator as it
@@ -218,6 +218,16 @@ class CompiledShooting(AbstractPeriodicSolver):
                   ext, np.asarray(system.signal_scale, float), np.array(system.switch_kinds, dtype=np.int64),
                   np.asarray(system.switch_scale, float), grid_x, grid_mode, grid_sig, info, np.zeros(4, np.int64),
                   stiff=self.stiff(system))
+        status = int(info[it.INFO_STATUS])
+        if status != it.OK:  # the rest of the grid would be left NaN
+            where = f"at psi = {math.degrees(float(info[it.INFO_PSI])):.3f} deg"
+            if status == it.FAILED_SWITCH:
+                reason = system.switch_names[int(info[it.INFO_SWITCH])] if system.switch_names else "a FAIL switch"
+            else:
+                reason = STATUS_MESSAGES.get(status, f"status {status}").format(max_steps=self.max_steps,
+                                                                                 max_events=self.max_events)
+            raise ConvergenceError(f"sampling the periodic orbit stopped {where}, before the last of the "
+                                   f"{grid.size} azimuths asked for: {reason}")
         states = np.empty((n, grid.size))
         signals = np.empty((len(system.signal_names), grid.size))
         states[:, order] = grid_x.T

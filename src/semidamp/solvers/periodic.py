@@ -627,13 +627,15 @@ def _sample(fns, p, x0, mode0, kinks, grid, pi, pf, xscale, harm, integ, ext, si
     ci[CI_ORDERS] = 0
     ci[CI_HAS_JAC] = pi[PI_HAS_JAC]
     ci[CI_STOP_SWITCH] = -1
-    ci[CI_MAX_STEPS] = pi[PI_MAX_STEPS]
     ci[CI_MAX_EVENTS] = pi[PI_MAX_EVENTS]
     cf = np.zeros(N_CF)
     cf[CF_RTOL] = rtol
     cf[CF_H0] = 1e-2
     inner = grid[(grid > 0.0) & (grid < TWO_PI)]
     stops = np.unique(np.concatenate((kinks, inner, np.array([TWO_PI]))))
+    # every stop ends a step: the period's step budget, and one step more for each stop (a grid
+    # of 2e5 azimuths on a period of 2e4 steps ran out of steps 2 degrees short of its end)
+    ci[CI_MAX_STEPS] = pi[PI_MAX_STEPS] + stops.size
     x = x0.copy()
     mode = mode0.copy()
     empty = np.zeros(0, dtype=np.int64)
