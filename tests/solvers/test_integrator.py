@@ -187,3 +187,48 @@ def test_the_explicit_integrator_does_not_step_over_a_poppet_grazing_its_seat():
         gap = np.hypot(summary.harmonics.cos - reference.harmonics.cos, summary.harmonics.sin - reference.harmonics.sin)
         assert gap.max() <= 1e-7 * reference.peak_force, rtol
         assert summary.work_per_cycle == pytest.approx(reference.work_per_cycle, rel=1e-7), rtol
+
+
+def test_one_basin_of_nearly_equal_extremes_does_not_take_every_slot():
+    """Eight steps about a flat minimum (estimates 9.0 to 9.9) after one step holding a deeper
+    one (10): the deeper one's step stays kept, and the flat basin holds PER_BASIN slots."""
+    choose = it.choose_slot.py_func
+    values = np.full(it.SLOTS, -math.inf)
+    basin_of = np.zeros(it.SLOTS)
+    basins = np.zeros((1, 3))
+    it.reset_basins.py_func(basin_of, basins)
+    kept = {}
+    estimates = [5.0, 10.0, 6.0, 4.0] + [9.0, 9.5, 9.7, 9.8, 9.9, 9.85, 9.6, 9.2] + [3.0]
+    for step, estimate in enumerate(estimates):
+        row = choose(values, basin_of, basins, 0, estimate)
+        if row >= 0:
+            kept[row] = step
+    steps = set(kept.values())
+    assert 1 in steps  # the deeper extreme's step
+    assert {8, 9} <= steps  # the flat basin's best two (9.9, 9.85)
+    flat = basin_of[next(row for row, step in kept.items() if step == 8)]
+    assert np.sum((basin_of == flat) & np.isfinite(values)) == it.PER_BASIN
+
+
+# seal friction and a damped relief poppet: two minima of the force 27 degrees apart and
+# 1.1e-6 of the peak apart in depth (benchmarks/study_crosscheck.py, seed 29)
+TWO_MINIMA = {"activity": {"kind": "harmonic", "order": 3, "amplitude": 0.06, "phase_deg": 254.1},
+              "relief": {"model": "dynamic", "max_area": 3e-5, "crack_pressure": 3e6, "full_open_pressure": 3.6e6,
+                         "mass": 0.001, "seat_diameter": 0.006, "damping_ratio": 4.0},
+              "damper": {"model": "two-chamber", "charge_pressure": 3e6},
+              "friction": {"coulomb": 200.0, "viscous": 100.0, "smoothing_velocity": 0.01}}
+
+
+def test_the_deeper_of_two_nearly_equal_minima_is_found():
+    """The small steps about the shallower minimum (170 deg) took every kept step from the one
+    holding the deeper (143 deg): DOP853 reported -10888.3996 N at rtol 1e-8 and 1e-9 against
+    Radau's -10888.4116 N."""
+    from semidamp.solvers.compiled import CompiledShooting
+
+    model = sd.load_case(TWO_MINIMA).model()
+    reference = CompiledShooting(rtol=1e-11, tolerance=1e-11, integrator="Radau").solve(model).summary(8)
+    for integrator in ("DOP853", "Radau"):
+        for rtol in (1e-8, 1e-9):
+            summary = CompiledShooting(rtol=rtol, tolerance=rtol, integrator=integrator).solve(model).summary(8)
+            assert summary.min_force == pytest.approx(reference.min_force, rel=1e-8), (integrator, rtol)
+            assert summary.max_force == pytest.approx(reference.max_force, rel=1e-8), (integrator, rtol)

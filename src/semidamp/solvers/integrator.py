@@ -906,6 +906,59 @@ def _land(rhs, signals, both, switches, psi, c0, s0, x, f, h_full, mode, p, K, x
 # their dense output. A ripple of several nearly equal maxima (a chattering poppet) is
 # then found wherever its highest peak is, not only next to the highest sample.
 SLOTS = 6
+#: Steps kept per basin of an extreme (the steps between two turns of the signal the other
+#: way): the step of the basin's best sample and the next best, one of which holds its
+#: extreme. Without the limit the small steps about one flat minimum took every slot: on a
+#: relief poppet with seal friction, six steps about a minimum at 170 deg evicted the one
+#: holding the deeper minimum at 143 deg (0.012 N deeper, 1.1e-6 of the peak), and DOP853
+#: reported the shallower one at rtol 1e-9.
+PER_BASIN = 2
+
+
+@nb.njit(**INNER)
+def choose_slot(slot_value, slot_basin, basins, k, estimate):
+    """The slot (row of ``slot_value``) in which a step whose estimate of extreme ``k`` (=
+    2 e + sense) is ``estimate`` is kept, or -1 when it is not. ``basins[k]`` is [the current
+    basin's number, the last step's estimate, 1 once the estimates have fallen since the
+    basin began]: a step that improves on the last after a fall starts a new basin. A basin
+    that holds PER_BASIN slots already gives up its weakest only; otherwise the weakest of
+    all goes."""
+    last = basins[k, 1]
+    if estimate > last and basins[k, 2] > 0.0:
+        basins[k, 0] += 1.0
+        basins[k, 2] = 0.0
+    elif estimate < last:
+        basins[k, 2] = 1.0
+    basins[k, 1] = estimate
+    current = basins[k, 0]
+    base = k * SLOTS
+    held = 0
+    weakest_here = -1
+    weakest = base
+    for r in range(base, base + SLOTS):
+        if slot_value[r] > -math.inf and slot_basin[r] == current:
+            held += 1
+            if weakest_here < 0 or slot_value[r] < slot_value[weakest_here]:
+                weakest_here = r
+        if slot_value[r] < slot_value[weakest]:
+            weakest = r
+    target = weakest_here if held >= PER_BASIN else weakest
+    if estimate > slot_value[target]:
+        slot_value[target] = estimate
+        slot_basin[target] = current
+        return target
+    return -1
+
+
+@nb.njit(**INNER)
+def reset_basins(slot_basin, basins):
+    """The state of :func:`choose_slot` before a window's first step."""
+    for r in range(slot_basin.size):
+        slot_basin[r] = -1.0
+    for k in range(basins.shape[0]):
+        basins[k, 0] = 0.0
+        basins[k, 1] = -math.inf
+        basins[k, 2] = 0.0
 
 
 @nb.njit(**INNER)
@@ -925,7 +978,8 @@ def _keep_step(store, store_mode, row, psi, h, x, K, mode, theta_end):
 
 @nb.njit(**INNER)
 def _track_extremes(signals, psi, c0, s0, x, x_start, psi_start, h, theta_end, K, mode, p, sig, ext, ext_harm, QI,
-                    width, n_stages, end_row, extremes, store, store_mode, slot_value, previous):
+                    width, n_stages, end_row, extremes, store, store_mode, slot_value, slot_basin, basins,
+                    previous):
     """Record the new samples, and keep the step just taken (from psi_start over h, of which
     the first theta_end was taken) where its estimate of an extreme beats the weakest kept
     one. ``end_row`` is the row of QI with the integrands at the step's end, or -1: when
@@ -950,14 +1004,9 @@ def _track_extremes(signals, psi, c0, s0, x, x_start, psi_start, h, theta_end, K
                     # nor those without integrands (QUAD_STAGE)
                     if C[st] <= theta_end and (st == N_STAGES or QUAD_STAGE[st]):
                         estimate = max(estimate, sign * QI[st, j * width])
-            base = (e * 2 + sense) * SLOTS
-            weakest = base
-            for r in range(base + 1, base + SLOTS):
-                if slot_value[r] < slot_value[weakest]:
-                    weakest = r
-            if estimate > slot_value[weakest]:
-                slot_value[weakest] = estimate
-                _keep_step(store, store_mode, weakest, psi_start, h, x_start, K, mode, theta_end)
+            row = choose_slot(slot_value, slot_basin, basins, e * 2 + sense, estimate)
+            if row >= 0:
+                _keep_step(store, store_mode, row, psi_start, h, x_start, K, mode, theta_end)
         previous[e] = v
 
 
@@ -1087,6 +1136,9 @@ def integrate(rhs, jac, signals, switches, transition, both, p, x, mode, psi0, s
     q_part = np.zeros(max(n_quad, 1))
     store_mode = np.zeros((max(n_ext, 1) * 2 * SLOTS, mode.size), dtype=np.int64)
     slot_value = np.full(max(n_ext, 1) * 2 * SLOTS, -math.inf)
+    slot_basin = np.zeros(max(n_ext, 1) * 2 * SLOTS)
+    basins = np.zeros((max(n_ext, 1) * 2, 3))
+    reset_basins(slot_basin, basins)
     previous = np.zeros(max(n_ext, 1))
     ext_harm = np.full(max(n_ext, 1), -1, dtype=np.int64)
     for e in range(n_ext):
@@ -1242,7 +1294,7 @@ def integrate(rhs, jac, signals, switches, transition, both, p, x, mode, psi0, s
             _track_extremes(signals, psi, c0, s0, x, x_start, psi_start, h_full if dense else h_try,
                             h_try / h_full if dense else 1.0, K, mode, p, sig, ext, ext_harm, QI, 2 * (n_orders + 1),
                             N_STAGES + 1 if n_quad > 0 else 0, (N_EXTENDED if dense else N_STAGES) if read_ends else -1,
-                            extremes, store, store_mode, slot_value, previous)
+                            extremes, store, store_mode, slot_value, slot_basin, basins, previous)
         stop_now = False
         if decay_limit > 0.0:
             decay += stiffness * h_try

@@ -54,12 +54,14 @@ from semidamp.solvers.integrator import (
     _event,
     _record_grid,
     _settle,
+    choose_slot,
     cubic_at,
     grazed,
     magnus_step,
     may_dip,
     quadrature_integrands,
     quadrature_tolerances,
+    reset_basins,
     rotate,
 )
 
@@ -679,6 +681,9 @@ def integrate_radau(rhs, jac, signals, switches, transition, both, p, x, mode, p
     store = np.zeros((max(n_ext, 1) * 2 * SLOTS, width))
     store_mode = np.zeros((max(n_ext, 1) * 2 * SLOTS, mode.size), dtype=np.int64)
     slot_value = np.full(max(n_ext, 1) * 2 * SLOTS, -math.inf)
+    slot_basin = np.zeros(max(n_ext, 1) * 2 * SLOTS)
+    basins = np.zeros((max(n_ext, 1) * 2, 3))
+    reset_basins(slot_basin, basins)
     previous = np.zeros(max(n_ext, 1))
     ext_harm = np.full(max(n_ext, 1), -1, dtype=np.int64)
     for e in range(n_ext):
@@ -846,14 +851,9 @@ def integrate_radau(rhs, jac, signals, switches, transition, both, p, x, mode, p
                     if j >= 0 and n_quad > 0:  # the stage values, order 0 of the quadrature
                         for st in range(3):
                             estimate = max(estimate, sign * QI[st, j * 2 * (n_orders + 1)])
-                    base = (e * 2 + sense) * SLOTS
-                    weakest = base
-                    for r in range(base + 1, base + SLOTS):
-                        if slot_value[r] < slot_value[weakest]:
-                            weakest = r
-                    if estimate > slot_value[weakest]:
-                        slot_value[weakest] = estimate
-                        _keep(store, store_mode, weakest, psi_start, h_try, x_start, Q_try, mode)
+                    row = choose_slot(slot_value, slot_basin, basins, e * 2 + sense, estimate)
+                    if row >= 0:
+                        _keep(store, store_mode, row, psi_start, h_try, x_start, Q_try, mode)
                 previous[e] = v
         # the next step's guess and size
         for i in range(n):
