@@ -145,16 +145,16 @@ def test_the_integrators_keep_their_tolerance_and_order_through_the_crossings(na
 
 # ----------------------------------------------------------------------------- grazing events
 @nb.njit
-def _dip_at(kinds, g_old, g_mid, g_new):
-    return it.dip_at(kinds, g_old, g_mid, g_new)
+def _dip_at(kinds, g_old, g_mid, g_new, sw_tol):
+    return it.dip_at(kinds, g_old, g_mid, g_new, sw_tol)
 
 
 def test_a_dip_of_an_event_switch_inside_a_step_is_found_from_its_middle():
     event = np.array([it.EVENT])
     land = np.array([it.LAND])
 
-    def dip(g0, gm, g1, kinds=event):
-        return _dip_at(kinds, np.array([g0]), np.array([gm]), np.array([g1]))
+    def dip(g0, gm, g1, kinds=event, tolerance=1e-9):
+        return _dip_at(kinds, np.array([g0]), np.array([gm]), np.array([g1]), np.array([tolerance]))
 
     assert dip(1.0, -0.1, 1.0) == (0.5, True)  # below zero at the middle
     assert dip(1.0, 0.2, 1.0)[0] > 1.0  # the parabola stays above zero
@@ -162,6 +162,10 @@ def test_a_dip_of_an_event_switch_inside_a_step_is_found_from_its_middle():
     assert theta == pytest.approx(1.0 / 3.6) and not certain
     assert dip(-1.0, -2.0, -1.0)[0] > 1.0  # below zero at both ends: no crossing of an EVENT switch
     assert dip(1.0, -0.1, 1.0, land)[0] > 1.0  # LAND switches are landed on where their ends show it
+    # a dip within the switch's tolerance is no crossing: a poppet resting at its seat
+    assert dip(1e-12, -1e-15, 1e-12)[0] > 1.0
+    assert dip(1e-12, -1e-15, 1e-12, tolerance=1e-16) == (0.5, True)
+    assert dip(0.1, 0.05, 0.9, tolerance=0.1)[0] > 1.0  # the parabola's lowest point, -0.0125, is within it
 
 
 # a chattering poppet (1 g, damping ratio 0.7) whose lift grazes the seat: the case the
@@ -232,3 +236,34 @@ def test_the_deeper_of_two_nearly_equal_minima_is_found():
             summary = CompiledShooting(rtol=rtol, tolerance=rtol, integrator=integrator).solve(model).summary(8)
             assert summary.min_force == pytest.approx(reference.min_force, rel=1e-8), (integrator, rtol)
             assert summary.max_force == pytest.approx(reference.max_force, rel=1e-8), (integrator, rtol)
+
+
+def test_a_landing_short_of_a_crossing_counts_only_for_a_switch_that_started_beyond_its_tolerance():
+    lands = it.lands_on.py_func
+    assert lands(-5e-10, 1.0, 1e-9, 1e-6)  # past the crossing, within the allowance
+    assert not lands(-5e-6, 1.0, 1e-9, 1e-6)
+    assert lands(5e-10, 1.0, 1e-9, 1e-6)  # short of it, within the tolerance of a switch that came from afar
+    assert not lands(1e-12, 1e-12, 1e-9, 1e-6)  # a switch resting within its tolerance: no progress
+
+
+# an overdamped relief poppet on a blade (benchmarks/study_crosscheck.py --rtol 1e-6, seed 37):
+# it lifts off at the crack pressure with no net force on it and its lift stays near 0
+RESTING_AT_THE_SEAT = {"activity": {"kind": "harmonic", "order": 4, "amplitude": 0.083, "phase_deg": 216.3},
+                       "rotor": {}, "damper": {"model": "two-chamber", "charge_pressure": 5e6},
+                       "fluid": {"air_fraction": 0.001},
+                       "relief": {"model": "dynamic", "max_area": 3e-5, "crack_pressure": 3e6,
+                                  "full_open_pressure": 3.6e6, "mass": 0.004, "seat_diameter": 0.006,
+                                  "damping_ratio": 2.0}}
+
+
+@pytest.mark.parametrize("rtol", [1e-5, 1e-6, 1e-7])
+def test_a_poppet_lifted_off_with_no_net_force_does_not_chatter_at_its_seat(rtol):
+    """DOP853 landed short of the seat crossing, where the lift had not moved from 0: the poppet
+    seated, lifted again at once, 3.5e-10 rad later again: more than 10,000 mode changes."""
+    from semidamp.solvers.compiled import CompiledShooting
+
+    model = sd.load_case(RESTING_AT_THE_SEAT).model()
+    reference = CompiledShooting(rtol=1e-10, tolerance=1e-10, integrator="Radau").solve(model).summary(8)
+    solution = CompiledShooting(rtol=rtol, tolerance=rtol, integrator="DOP853").solve(model)
+    assert solution.report.events <= 20
+    assert solution.summary(8).peak_force == pytest.approx(reference.peak_force, rel=10 * rtol)

@@ -579,24 +579,28 @@ def may_dip(sw_kind, g_old, g_new):
 
 
 @nb.njit(**INNER)
-def dip_at(sw_kind, g_old, g_mid, g_new):
-    """(fraction of the step, certain) of the first dip of an EVENT switch to zero or below
-    inside a step, from its values at the step's start, middle and end: the middle itself
-    when it is at or below zero (certain), else the lowest point of the parabola through the
-    three when that is (to be checked there); (2, False) when none."""
+def dip_at(sw_kind, g_old, g_mid, g_new, sw_tol):
+    """(fraction of the step, certain) of the first dip of an EVENT switch below minus its
+    tolerance inside a step, from its values at the step's start, middle and end: the middle
+    itself when it is that low (certain), else the lowest point of the parabola through the
+    three when that is (to be checked there); (2, False) when none.
+
+    A dip shallower than the switch's tolerance is no crossing, as a landing within it is no
+    crossing yet (:func:`lands_on`): a poppet resting at its seat, lifted off with no net
+    force on it, has its seat switch at its margin, and rounding alone would dip it."""
     best, certain = 2.0, False
     for k in range(sw_kind.size):
         g0, gm, g1 = g_old[k], g_mid[k], g_new[k]
         if sw_kind[k] != EVENT or not (g0 > 0.0 and g1 > 0.0):
             continue
-        if gm <= 0.0:  # (a dip before the middle, of another switch, is looked for in the shorter step)
+        if gm <= -sw_tol[k]:  # (a dip before the middle, of another switch, is looked for in the shorter step)
             best, certain = 0.5, True
             continue
         a = 2.0 * g0 - 4.0 * gm + 2.0 * g1  # g = g0 + b theta + a theta^2
         b = -3.0 * g0 + 4.0 * gm - g1
         if a > 0.0:
             theta = -b / (2.0 * a)
-            if 0.0 < theta < 1.0 and g0 + theta * (b + a * theta) <= 0.0 and theta < best and not certain:
+            if 0.0 < theta < 1.0 and g0 + theta * (b + a * theta) <= -sw_tol[k] and theta < best and not certain:
                 best = theta
     return best, certain
 
@@ -622,7 +626,7 @@ def hermite_cubic(x, f0, x1, f1, h, Q):
 
 
 @nb.njit(**INNER)
-def grazed(switches, psi, c0, s0, x, Q, h, mode, p, sw_kind, g_old, g_new, xs, g_mid):
+def grazed(switches, psi, c0, s0, x, Q, h, mode, p, sw_kind, sw_tol, g_old, g_new, xs, g_mid):
     """The fraction of a step to take instead, so that it ends in a dip of an EVENT switch
     (see :func:`dip_at`), or 0: its switches at the middle and at the dip's lowest point on
     the step's cubic interpolant ``Q`` (:func:`cubic_at`), one or two evaluations of the
@@ -630,7 +634,7 @@ def grazed(switches, psi, c0, s0, x, Q, h, mode, p, sw_kind, g_old, g_new, xs, g
     cubic_at(Q, x, 0.5, xs)
     cs, sn = rotate(c0, s0, 0.5 * h)
     switches(psi + 0.5 * h, cs, sn, xs, mode, p, g_mid)
-    theta, certain = dip_at(sw_kind, g_old, g_mid, g_new)
+    theta, certain = dip_at(sw_kind, g_old, g_mid, g_new, sw_tol)
     if theta > 1.0:
         return 0.0
     if certain:
@@ -639,7 +643,7 @@ def grazed(switches, psi, c0, s0, x, Q, h, mode, p, sw_kind, g_old, g_new, xs, g
     cs, sn = rotate(c0, s0, theta * h)
     switches(psi + theta * h, cs, sn, xs, mode, p, g_mid)
     for k in range(sw_kind.size):
-        if sw_kind[k] == EVENT and g_old[k] > 0.0 and g_mid[k] <= 0.0:
+        if sw_kind[k] == EVENT and g_old[k] > 0.0 and g_mid[k] <= -sw_tol[k]:
             return theta
     return 0.0
 
@@ -772,6 +776,22 @@ def _at_corner(sw_kind, g, sw_tol):
 
 
 @nb.njit(**INNER)
+def lands_on(v, g_start, tol, past):
+    """Whether a point where a switch is ``v`` ends a step on its crossing, the switch being
+    ``g_start`` at the step's start: past the crossing by at most ``past``, or short of it by
+    at most ``tol`` where the switch started farther from zero than that.
+
+    Short of it only then: a switch that starts within its tolerance (a poppet just lifted
+    off at the crack pressure, its seat switch at its margin of 1e-12, flat) is within it
+    all along, and a landing short of the crossing ended the step where it began; the poppet
+    seated there, lifted again at once, and did so 3.5e-10 rad later again: more than 10,000
+    mode changes in a cycle of an overdamped poppet on a blade, at rtol 1e-5 to 1e-7."""
+    if (v > 0.0) != (g_start > 0.0) or v == 0.0:
+        return abs(v) <= past
+    return abs(v) <= tol < abs(g_start)
+
+
+@nb.njit(**INNER)
 def _root_on_dense(switches, F, x, psi, c0, s0, h, mode, p, k, g_start, g_end, tol, xs, g_work):
     """theta in (0, 1] where switch k crosses zero on the step's dense output (Illinois),
     taken on the far side of the crossing."""
@@ -799,7 +819,7 @@ def _root_on_dense(switches, F, x, psi, c0, s0, h, mode, p, k, g_start, g_end, t
             if side == 1:
                 va *= 0.5
             side = 1
-        if abs(v) <= tol:
+        if lands_on(v, g_start, tol, tol):
             break
     if (v > 0.0) == (g_start > 0.0) and v != 0.0:
         theta = tb
@@ -879,7 +899,7 @@ def _land(rhs, signals, both, switches, psi, c0, s0, x, f, h_full, mode, p, K, x
         switches(psi + h_land, cs, sn, x_new, mode, p, g_new)
         v = g_new[k]
         after = (v > 0.0) != (g_old[k] > 0.0) or v == 0.0
-        if (after and abs(v) <= 1e3 * sw_tol[k]) or abs(v) <= sw_tol[k]:
+        if lands_on(v, g_old[k], sw_tol[k], 1e3 * sw_tol[k]):
             break
         if after:
             hb, vb = h_land, v
@@ -1232,7 +1252,8 @@ def integrate(rhs, jac, signals, switches, transition, both, p, x, mode, psi0, s
                 # between: measured on a buzzing poppet at rtol 1e-9, DOP853 stepped over two
                 # seatings a cycle that Radau found, and its peak force was 3.7e-4 off
                 hermite_cubic(x, f, x_new, K[N_STAGES], h_try, cubic)
-                fraction = grazed(switches, psi, c0, s0, x, cubic, h_try, mode, p, sw_kind, g_old, g_new, xs, g_b)
+                fraction = grazed(switches, psi, c0, s0, x, cubic, h_try, mode, p, sw_kind, sw_tol, g_old, g_new, xs,
+                                  g_b)
                 if fraction > 0.0:
                     counters[COUNT_REJECTED] += 1
                     h = fraction * h_try

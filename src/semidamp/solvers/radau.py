@@ -57,6 +57,7 @@ from semidamp.solvers.integrator import (
     choose_slot,
     cubic_at,
     grazed,
+    lands_on,
     magnus_step,
     may_dip,
     quadrature_integrands,
@@ -496,7 +497,7 @@ def _root(switches, Q, x, psi, c0, s0, h, mode, p, k, g_start, g_end, tol, xs, g
             if side == 1:
                 va *= 0.5
             side = 1
-        if abs(v) <= tol:
+        if lands_on(v, g_start, tol, tol):
             break
     if (v > 0.0) == (g_start > 0.0) and v != 0.0:
         theta = tb
@@ -533,7 +534,7 @@ def _land(rhs, jac, has_jac, switches, psi, c0, s0, x, f, h_full, theta, mode, p
         switches(psi + h_land, cs, sn, x_new, mode, p, g_new)
         v = g_new[k]
         after = (v > 0.0) != (g_old[k] > 0.0) or v == 0.0
-        if (after and abs(v) <= 1e3 * sw_tol[k]) or abs(v) <= sw_tol[k]:
+        if lands_on(v, g_old[k], sw_tol[k], 1e3 * sw_tol[k]):
             return True, h_land, evals
         if after:
             hb, vb = h_land, v
@@ -778,7 +779,8 @@ def integrate_radau(rhs, jac, signals, switches, transition, both, p, x, mode, p
             cs, sn = rotate(c0, s0, h_try)
             switches(psi + h_try, cs, sn, x_new, mode, p, g_new)
             if may_dip(sw_kind, g_old, g_new):  # (see the explicit integrator's)
-                fraction = grazed(switches, psi, c0, s0, x, Q_try, h_try, mode, p, sw_kind, g_old, g_new, xs, g_b)
+                fraction = grazed(switches, psi, c0, s0, x, Q_try, h_try, mode, p, sw_kind, sw_tol, g_old, g_new, xs,
+                                  g_b)
                 if fraction > 0.0:
                     counters[COUNT_ACCEPTED] -= 1  # (counted above: taken again shorter instead)
                     counters[COUNT_REJECTED] += 1
