@@ -5,9 +5,10 @@ the real damper (two chambers at a charge pressure, air, static or dynamic relie
 with rate limits, check valves, leakage, seal friction; a harmonic, piecewise cubic or
 multiharmonic schedule, saturated or not; a two-harmonic stroke, or the reference blade's
 lag hinge moving the damper) and solves each
-with the compiled DOP853 and the compiled Radau at rtol = tolerance = 1e-9. Two independent
-integrations of one orbit agree to about that, so a case whose harmonics, W_PC or peak force
-differ by more than 1e-6 (of the peak, relative) is a defect or an ill-conditioned orbit
+with the compiled DOP853 and the compiled Radau at rtol = tolerance = 1e-9 (``--rtol``: another,
+where users run, 1e-6 say). Two independent integrations of one orbit agree to about that, so a
+case whose harmonics, W_PC or peak force differ by more than 1e-6, or 100 rtol where that is
+more (of the peak, relative), is a defect or an ill-conditioned orbit
 (a Floquet multiplier within 1e-3 of 1); those cases are printed as case mappings to solve again.
 A case that fails on both with the same reason (a chamber below the floor without air or check
 valves, which the model reports by design) is counted apart.
@@ -107,7 +108,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--seconds", type=float, default=300.0)
+    parser.add_argument("--rtol", type=float, default=1e-9, help="rtol = tolerance of both solves (1e-9)")
     args = parser.parse_args()
+    threshold = max(TOLERANCE, 100 * args.rtol)
     rng = random.Random(args.seed)
     counts = {"agree": 0, "differ": 0, "fail on both": 0, "fail on one": 0, "not buildable": 0}
     end = time.time() + args.seconds
@@ -122,7 +125,7 @@ def main() -> None:
         summaries, reasons = [], []
         for integrator in ("DOP853", "Radau"):
             try:
-                solver = CompiledShooting(rtol=1e-9, tolerance=1e-9, integrator=integrator)
+                solver = CompiledShooting(rtol=args.rtol, tolerance=args.rtol, integrator=integrator)
                 summaries.append(solver.solve(model).summary(8))
             except (ConvergenceError, InputError) as exc:
                 reasons.append(str(exc))
@@ -133,7 +136,7 @@ def main() -> None:
                 print(f"fails on one: {json.dumps(case)}: {reasons[0][:200]}", flush=True)
             continue
         found = gaps(*summaries)
-        if max(found) > TOLERANCE:
+        if max(found) > threshold:
             counts["differ"] += 1
             print(f"differ (harmonics {found[0]:.1e}, W_PC {found[1]:.1e}, peak {found[2]:.1e}): {json.dumps(case)}",
                   flush=True)
