@@ -267,3 +267,24 @@ def test_a_poppet_lifted_off_with_no_net_force_does_not_chatter_at_its_seat(rtol
     solution = CompiledShooting(rtol=rtol, tolerance=rtol, integrator="DOP853").solve(model)
     assert solution.report.events <= 20
     assert solution.summary(8).peak_force == pytest.approx(reference.peak_force, rel=10 * rtol)
+
+
+# a blade with a static relief and a rate-limited actuator (benchmarks/study_crosscheck.py,
+# seed 41): a switch within its tolerance crosses within 1e-14 rad of a step's start
+CROSSING_AT_ONCE = {"activity": {"kind": "harmonic", "order": 1, "amplitude": 0.253, "phase_deg": 295.1},
+                    "rotor": {}, "relief": {"model": "static", "max_area": 3e-5, "crack_pressure": 3e6,
+                                            "full_open_pressure": 3.6e6},
+                    "actuator": {"kind": "second-order", "natural_frequency": 20.0, "damping_ratio": 0.7,
+                                 "rate_limit": 5.0}}
+
+
+def test_radau_lands_a_crossing_at_once_where_its_steps_cannot_follow_it():
+    """With the explicit integrator's rule (lands_on) Radau's landing steps shrank to 1e-18 rad
+    there and it failed with a step too small at rtol 1e-9; a landing short of the crossing,
+    within the switch's tolerance, applies the event where the step starts."""
+    from semidamp.solvers.compiled import CompiledShooting
+
+    model = sd.load_case(CROSSING_AT_ONCE).model()
+    peaks = [CompiledShooting(rtol=1e-9, tolerance=1e-9, integrator=integrator).solve(model).summary(8).peak_force
+             for integrator in ("Radau", "DOP853")]
+    assert peaks[0] == pytest.approx(peaks[1], rel=1e-8)

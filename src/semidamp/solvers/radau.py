@@ -57,7 +57,6 @@ from semidamp.solvers.integrator import (
     choose_slot,
     cubic_at,
     grazed,
-    lands_on,
     magnus_step,
     may_dip,
     quadrature_integrands,
@@ -497,7 +496,7 @@ def _root(switches, Q, x, psi, c0, s0, h, mode, p, k, g_start, g_end, tol, xs, g
             if side == 1:
                 va *= 0.5
             side = 1
-        if lands_on(v, g_start, tol, tol):
+        if abs(v) <= tol:
             break
     if (v > 0.0) == (g_start > 0.0) and v != 0.0:
         theta = tb
@@ -534,7 +533,11 @@ def _land(rhs, jac, has_jac, switches, psi, c0, s0, x, f, h_full, theta, mode, p
         switches(psi + h_land, cs, sn, x_new, mode, p, g_new)
         v = g_new[k]
         after = (v > 0.0) != (g_old[k] > 0.0) or v == 0.0
-        if lands_on(v, g_old[k], sw_tol[k], 1e3 * sw_tol[k]):
+        # (not lands_on: Radau's steps of fixed length cannot follow a crossing that a switch
+        # within its tolerance makes within 1e-14 rad of the step's start, and such a landing
+        # short of it applied the event there; measured on a blade with a static relief and a
+        # rate-limited actuator at rtol 1e-9: step too small with lands_on, converged without)
+        if (after and abs(v) <= 1e3 * sw_tol[k]) or abs(v) <= sw_tol[k]:
             return True, h_land, evals
         if after:
             hb, vb = h_land, v
