@@ -17,8 +17,13 @@ It found, in this order: Newton moving a seated poppet's lift (spurious orbits u
 the peak away), the extreme estimate of a step that ended on a switch, a second-order actuator
 chattering at its rate limit, check-valve cases that could not be built, and (seed 11) a
 chattering poppet grazing its seat inside one step, which DOP853 stepped over (its peak force
-3.7e-4 off Radau's at rtol 1e-9), and (seed 23) Newton's steps taking a blade's two-chamber
-damper below zero absolute pressure, where DOP853 converged on a spurious standstill.
+3.7e-4 off Radau's at rtol 1e-9), (seed 23) Newton's steps taking a blade's two-chamber
+damper below zero absolute pressure, where DOP853 converged on a spurious standstill, (seed 29)
+the small steps about one flat minimum of the force crowding out the step that held a deeper
+one, (seed 37, --rtol 1e-6) an overdamped poppet chattering at its seat, landed short of each
+crossing where its switch rested within tolerance, and (seed 41) Radau's steps failing to follow
+a crossing within 1e-14 rad of a step's start under that landing rule. Open (seed 47, --rtol
+1e-6): DOP853's max force 1.7e-3 high on an overdamped 260 Hz poppet, which auto gives it.
 """
 
 from __future__ import annotations
