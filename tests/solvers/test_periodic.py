@@ -64,3 +64,54 @@ def test_the_floor_message_without_air_says_the_liquid_cavitates():
     model = sd.load_case({"damper": {"model": "two-chamber", "charge_pressure": 3e6}}).model()
     with pytest.raises(InputError, match=r"chamber 2 falls below .*a liquid without air .* would cavitate"):
         CompiledShooting(rtol=1e-6, tolerance=1e-6).solve(model, np.array([3e6, 0.5]))
+
+
+#: Found by benchmarks/study_crosscheck.py (seed 47, rtol 1e-6): a blade, a lightly damped
+#: relief poppet that never lifts on the orbit, a rate-limited actuator, check valves and
+#: seal friction. Far from the orbit, poppet a lifts inside Newton's first windows, so its
+#: lift's row of the monodromy matrix is not held although the poppet is seated where the
+#: window starts.
+SEATED_AT_THE_START = {
+    "activity": {"kind": "piecewise", "azimuth_deg": [0, 30, 50, 95, 275, 360],
+                 "perturbation": [0.0, -0.28, -0.34, 0.43, 0.7, 0.0]},
+    "rotor": {},
+    "relief": {"model": "dynamic", "max_area": 3e-05, "crack_pressure": 4e6, "full_open_pressure": 4.8e6,
+               "mass": 0.004, "seat_diameter": 0.006, "damping_ratio": 0.7},
+    "damper": {"model": "two-chamber", "charge_pressure": 3e6},
+    "actuator": {"kind": "second-order", "natural_frequency": 50.0, "damping_ratio": 0.7, "rate_limit": 5.0},
+    "replenishment": {"pressure": 1e6, "crack_pressure": 2e4, "area": 2e-05},
+    "friction": {"coulomb": 200.0, "viscous": 0.0, "smoothing_velocity": 0.01},
+}
+
+
+@pytest.fixture(scope="module")
+def seated_solutions():
+    model = sd.load_case(SEATED_AT_THE_START).model()
+    return {(integrator, rtol): CompiledShooting(rtol=rtol, tolerance=rtol, integrator=integrator).solve(model)
+            for integrator, rtol in (("DOP853", 1e-6), ("DOP853", 1e-9), ("Radau", 1e-8))}
+
+
+@pytest.mark.parametrize("key", [("DOP853", 1e-6), ("DOP853", 1e-9), ("Radau", 1e-8)])
+def test_newton_leaves_a_seated_poppet_s_lift_on_its_seat(seated_solutions, key):
+    """Newton moved that lift as a free parameter of the orbit: the poppet stayed seated at a
+    lift of -4.7e-5 m (its flow area negative, a leak through the seat), by an amount that
+    changed with the integrator and rtol, and so did the force (by 3 %). A state its mode holds
+    at the window's start (zero derivative, independent of every state) is no unknown of
+    Newton's, and it keeps the value that mode gives it."""
+    solution = seated_solutions[key]
+    names = solution.system.state_names
+    x0, mode0 = solution.periodic_state, solution.periodic_mode
+    assert mode0[0] == 0 and mode0[1] == 0  # both poppets seated at psi = 0 (SEATED)
+    for name in ("lift_a", "lift_rate_a", "lift_b", "lift_rate_b"):
+        assert x0[names.index(name)] == 0.0
+
+
+def test_the_orbit_with_seated_poppets_does_not_depend_on_the_integrator(seated_solutions):
+    reference = seated_solutions[("Radau", 1e-8)].summary(8)
+    for key in (("DOP853", 1e-6), ("DOP853", 1e-9)):
+        summary = seated_solutions[key].summary(8)
+        limit = 100 * max(key[1], 1e-8) * reference.peak_force
+        assert abs(summary.peak_force - reference.peak_force) <= limit
+        gap = max(np.max(np.abs(summary.harmonics.cos - reference.harmonics.cos)),
+                  np.max(np.abs(summary.harmonics.sin - reference.harmonics.sin)))
+        assert gap <= limit

@@ -185,6 +185,24 @@ def test_a_held_state_gets_no_newton_step():
     assert kept[0] == pytest.approx(2.0)  # (0.5 - 1) dx0 = -1
 
 
+def test_the_states_a_mode_holds_at_the_period_s_start_are_found_from_the_model():
+    """The SciPy shooting's rule for a poppet seated at the start that lifts later in the
+    period (its monodromy row is then not e_i): its lift and rate are held by the mode there,
+    a chamber pressure and a free poppet's states are not."""
+    from semidamp.solvers.shooting import held_by_mode
+
+    model = sd.load_case(HELD_POPPETS["both seated, friction"]).model()
+    x = model.initial_state().astype(float)
+    seated = model.initial_mode()
+    names = model.compiled().state_names
+    held = held_by_mode(model, 0.0, x, seated)
+    assert [names[i] for i in np.flatnonzero(held)] == ["lift_a", "lift_rate_a", "lift_b", "lift_rate_b"]
+    free = seated.copy()
+    free[0] = 1  # poppet a FREE: its lift and rate move with the pressures
+    held = held_by_mode(model, 0.0, x, free)
+    assert [names[i] for i in np.flatnonzero(held)] == ["lift_b", "lift_rate_b"]
+
+
 TWO_CHAMBERS = {"activity": PAPER_CASES["table1-perturbed"]["activity"],
                 "damper": {"model": "two-chamber", "charge_pressure": 3e6}, "fluid": {"air_fraction": 0.01}}
 

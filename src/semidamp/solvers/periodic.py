@@ -56,6 +56,7 @@ from semidamp.solvers.integrator import (
     TWO_PI,
     compiled_integrate,
     integrate_from_addresses,
+    jacobian_at,
     start_background_compile,
 )
 
@@ -177,6 +178,25 @@ def held_state(monodromy, xscale, i, tol):
         if abs(monodromy[i, j] - (1.0 if i == j else 0.0)) * xscale[j] / xscale[i] > tol:
             return False
     return True
+
+
+@nb.njit(**INNER)
+def held_by_mode(rhs, jac, has_jac, psi, x, mode, p, xscale, held, f, J, xs, f0, f1):
+    """Which states the mode holds at (psi, x) (``held`` set to 1): a derivative of zero that
+    no state changes, such as a seated or stopped poppet's lift and rate, an actuator's opening
+    at a stop or its rate at the rate limit. Such a state is no unknown of the window's start,
+    even where the mode changes inside the window and so its row of the monodromy matrix is not
+    e_i (a poppet seated at the start that lifts off later: Newton moved its lift as a free
+    parameter of the orbit, and found one whose seated poppet leaked through a negative area)."""
+    c, s = math.cos(psi), math.sin(psi)
+    rhs(psi, c, s, x, mode, p, f)
+    jacobian_at(rhs, jac, has_jac, psi, c, s, x, mode, p, J, xs, f0, f1, xscale)
+    for i in range(x.size):
+        held[i] = 1 if f[i] == 0.0 else 0
+        for j in range(x.size):
+            if J[i, j] != 0.0:
+                held[i] = 0
+                break
 
 
 @nb.njit(**ALLOCATING)
@@ -461,6 +481,11 @@ def solve_one(integrate, rhs, jac, signals, switches, transition, invariants, bo
     xw = np.zeros(n)
     work_gap = np.zeros(n)
     held = np.zeros(n, dtype=np.int64)
+    held_at_start = np.zeros(n, dtype=np.int64)
+    f_start = np.zeros(n)
+    jac_start = np.zeros((n, n))
+    f_plus = np.zeros(n)
+    f_minus = np.zeros(n)
     mw = mode.copy()
     residual = math.inf
     iterations = 0
@@ -477,6 +502,8 @@ def solve_one(integrate, rhs, jac, signals, switches, transition, invariants, bo
             out[OUT_FAIL_PSI] = psi_w
             break
         iterations += 1
+        held_by_mode(rhs, jac, pi[PI_HAS_JAC] != 0, psi_w, x, mode, p, xscale, held_at_start, f_start, jac_start,
+                     work, f_plus, f_minus)
         for i in range(n):
             xw[i] = x[i]
             for j in range(n):
@@ -512,7 +539,7 @@ def solve_one(integrate, rhs, jac, signals, switches, transition, invariants, bo
             for i in range(n_inv):
                 residual = max(residual, abs(inv_r[i]) / inv_scale[i])
         for i in range(n):
-            held[i] = 1 if held_state(monodromy, xscale, i, 1e-12) else 0
+            held[i] = 1 if held_at_start[i] != 0 or held_state(monodromy, xscale, i, 1e-12) else 0
         step = newton_step(monodromy, gap, inv_r, inv_grad, xscale, inv_scale, held)
         distance = 0.0  # Newton's estimate of the distance to the orbit
         for i in range(n):
@@ -545,6 +572,14 @@ def solve_one(integrate, rhs, jac, signals, switches, transition, invariants, bo
         for i in range(mode.size):
             mode[i] = mw[i]
         step_inside(switches, psi_w, x, step, mode, p, sw_kind, g_domain)
+        # the start takes the window end's mode, and so what that mode holds takes the end's
+        # value (the one its mode gave it: a poppet seated at the end is on its seat), not the
+        # Newton update of a state that was free where the last window started
+        held_by_mode(rhs, jac, pi[PI_HAS_JAC] != 0, psi_w, x, mode, p, xscale, held_at_start, f_start, jac_start,
+                     work, f_plus, f_minus)
+        for i in range(n):
+            if held_at_start[i] != 0:
+                x[i] = xw[i]
         cf[CF_H0] = info[INFO_H]
     if status == OK and residual > tolerance:
         status = NOT_CONVERGED

@@ -30,6 +30,15 @@ def held_states(monodromy: np.ndarray, scale: np.ndarray, tol: float) -> np.ndar
     return np.all(off <= tol, axis=1)
 
 
+def held_by_mode(model, psi: float, x: np.ndarray, mode: np.ndarray) -> np.ndarray:
+    """The states the mode holds at (psi, x): zero derivative that no state changes (a seated
+    poppet's lift, an actuator at a stop). They are no unknowns of the period's start even
+    where the mode changes inside the period. See :func:`semidamp.solvers.periodic.held_by_mode`."""
+    rate = np.asarray(model.rhs_in_mode(psi, x, mode), dtype=float)
+    jacobian = np.asarray(model.jacobian_in_mode(psi, x, mode), dtype=float)
+    return (rate == 0.0) & np.all(jacobian == 0.0, axis=1)
+
+
 def newton_step(monodromy, gap, residual, gradient, scale, invariant_scale, held=None) -> np.ndarray:
     """(M - I) dx = -G and C dx = -r in scaled variables, by least squares; the ``held``
     states (a mode holds them) are not unknowns: their step is 0."""
@@ -193,12 +202,17 @@ class Shooting(AbstractPeriodicSolver):
                     break
                 # differences of the period map give a held state's row to rounding only
                 held = held_states(monodromy, scale, 1e-6 if hybrid else 1e-12)
+                if hybrid:
+                    held |= held_by_mode(model, 0.0, x, mode)
                 step = newton_step(monodromy, g, invariants, gradient, scale, model.invariant_scale(), held)
                 # Limit the step to the state scale: far from the orbit Newton can overshoot.
                 limit = np.max(np.abs(step) / scale)
                 if result.mode_end is not None:
                     mode = result.mode_end.copy()
                 x = step_inside(model, x, step if limit <= 1.0 else step / limit, mode)
+                if hybrid:  # what the end's mode holds takes the end's value, the one that mode gave it
+                    kept = held_by_mode(model, 0.0, x, mode)
+                    x[kept] = x_end[kept]
         except ConvergenceError as exc:
             report = SolverReport(self.name, False, iteration, residual, self.tolerance, nfev,
                                   iteration, str(exc), njev, method, status="not-converged")
