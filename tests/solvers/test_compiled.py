@@ -267,3 +267,29 @@ def test_a_sample_that_cannot_reach_its_last_azimuth_raises_instead_of_leaving_n
     with pytest.raises(sd.ConvergenceError, match=r"sampling the periodic orbit stopped at psi = .* more than 5 steps"):
         starved.sample(solution.system, solution.outcome.periodic_state, solution.outcome.periodic_mode,
                        np.linspace(0.0, 2 * np.pi, 3))
+
+
+#: Found by benchmarks/study_crosscheck.py (seed 47, rtol 1e-6): a 4 g relief poppet at zeta 2
+#: (264 per rad, below the stiffness threshold: auto takes DOP853) and a rate-limited actuator.
+OVERDAMPED_AND_RATE_LIMITED = {
+    "activity": {"kind": "harmonic", "order": 2, "amplitude": 0.377, "phase_deg": 106.2},
+    "damper": {"model": "two-chamber", "charge_pressure": 5e6},
+    "relief": {"model": "dynamic", "max_area": 3e-05, "crack_pressure": 2e6, "full_open_pressure": 2.4e6,
+               "mass": 0.004, "seat_diameter": 0.006, "damping_ratio": 2.0},
+    "actuator": {"kind": "second-order", "natural_frequency": 20.0, "damping_ratio": 0.7, "rate_limit": 5.0},
+}
+
+
+def test_auto_solves_with_radau_where_newton_does_not_converge_with_the_dop853_it_chose():
+    """DOP853's Newton went round a cycle of window starts for all 30 iterations (residual 0.7)
+    at rtol 1e-6, so the default solver raised; Radau converges there in 3."""
+    model = sd.load_case(OVERDAMPED_AND_RATE_LIMITED).model()
+    assert not CompiledShooting().stiff(model.compiled())  # auto's first choice is DOP853
+    dop853 = CompiledShooting(rtol=1e-6, tolerance=1e-6, integrator="DOP853", raise_on_failure=False).solve(model)
+    assert not dop853.report.converged
+    solution = sd.solvers.AutoSolver(rtol=1e-6, tolerance=1e-6).solve(model)
+    assert solution.report.converged
+    assert solution.report.integrator == "Radau (compiled)"
+    assert "with DOP853, which auto picks" in solution.report.message
+    reference = CompiledShooting(rtol=1e-10, tolerance=1e-10, integrator="Radau").solve(model).summary(8)
+    assert solution.summary(8).peak_force == pytest.approx(reference.peak_force, rel=1e-6)

@@ -44,13 +44,29 @@ class AutoSolver(AbstractPeriodicSolver):
 
     def after_compiled(self, model: AbstractModel, solution: PeriodicSolution, x0: np.ndarray | None = None
                        ) -> PeriodicSolution:
-        """The compiled path's first solution, or a second one where Newton stalled."""
-        from semidamp.solvers.integrator import STALLED
+        """The compiled path's first solution, or a second one where Newton stalled, or where
+        Newton did not converge with the DOP853 that "auto" chose (then with Radau)."""
+        from semidamp.solvers.integrator import NOT_CONVERGED, STALLED
 
+        first = self.compiled_solver()
+        if (solution.outcome.status == NOT_CONVERGED and first.integrator == "auto"
+                and not first.stiff(model.compiled())):
+            # An overdamped part just below the stiffness threshold keeps DOP853 at its stability
+            # limit, where the fast part of the variational equation is not damped as it is in
+            # the flow: measured on a 4 g relief poppet at zeta 2 (264 per rad) with a
+            # rate-limited actuator, DOP853's Newton went round a cycle of starts for all 30
+            # iterations at rtol 1e-6 (residual 0.7) and converged from 1e-7; Radau (L-stable)
+            # converged in 3 at 1e-6, within 2e-8 of the orbit
+            again = replace(first, integrator="Radau")._solve(model, x0)
+            if again.report.converged:
+                note = (f" (integrated with Radau: with DOP853, which auto picks for this model's stiffness, "
+                        f"Newton did not converge at solver.rtol = {self.rtol:.0e})")
+                again.report = replace(again.report, message=again.report.message + note)
+                return again
+            return solution
         if solution.outcome.status == STALLED and self.rtol > self.tolerance / 10:
             # Newton reached the integrator's noise above the tolerance (many events amplify
             # it): once more with a tolerance-limited rtol, and the report says so
-            first = self.compiled_solver()
             retry = replace(first, rtol=max(self.tolerance / 10, 1e-13))
             again = retry._solve(model, x0)
             note = (f" (integrated at rtol {retry.rtol:.0e}: at solver.rtol = {self.rtol:.0e} the residual "
