@@ -115,3 +115,24 @@ def test_the_orbit_with_seated_poppets_does_not_depend_on_the_integrator(seated_
         gap = max(np.max(np.abs(summary.harmonics.cos - reference.harmonics.cos)),
                   np.max(np.abs(summary.harmonics.sin - reference.harmonics.sin)))
         assert gap <= limit
+
+
+#: Found by benchmarks/study_crosscheck.py (seed 47, rtol 1e-6): a liquid without air at 5 MPa
+#: charge, moved by a two-harmonic stroke; chamber 1 dips below zero absolute near 171 deg.
+DIPS_BELOW_THE_FLOOR = {
+    "activity": {"kind": "harmonic", "order": 3, "amplitude": 0.265, "phase_deg": 48.8},
+    "excitation": {"kind": "multiharmonic", "frequency": 3.0, "cos": [0.0, -0.00179], "sin": [0.01, 0.0]},
+    "damper": {"model": "two-chamber", "charge_pressure": 5e6},
+}
+
+
+@pytest.mark.parametrize("integrator", ["DOP853", "Radau"])
+@pytest.mark.parametrize("rtol", [1e-6, 1e-8])
+def test_a_chamber_that_dips_below_the_floor_inside_one_step_is_an_error(integrator, rtol):
+    """The floor is positive at both ends of the step that holds the dip: DOP853 at rtol 1e-6
+    and 1e-8 stepped over it and reported a converged orbit through negative absolute pressure
+    (peak force 35,022 N), where Radau and DOP853 at 1e-10 stopped at 170.78 deg. A FAIL switch
+    is now looked for inside a step as an EVENT switch is."""
+    model = sd.load_case(DIPS_BELOW_THE_FLOOR).model()
+    with pytest.raises(InputError, match=r"chamber 1 falls below fluid.min_pressure .* at psi = 170.78 deg"):
+        CompiledShooting(rtol=rtol, tolerance=rtol, integrator=integrator).solve(model)

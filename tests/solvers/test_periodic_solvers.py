@@ -331,3 +331,15 @@ def test_shooting_from_a_start_beyond_the_pressure_floor_is_an_error_naming_the_
                           "fluid": {"air_fraction": 0.01}}).model()
     with pytest.raises(sd.InputError, match=r"chamber 1 falls below fluid.min_pressure .* at psi = 0.00 deg"):
         Shooting(rtol=1e-6, tolerance=1e-6).solve(model, np.array([-100.0, 3e6]))
+
+
+@pytest.mark.parametrize("solver", [Shooting(rtol=1e-6, tolerance=1e-6), TimeMarching(rtol=1e-6, tolerance=1e-6)],
+                         ids=["shooting", "marching"])
+def test_the_scipy_solvers_find_a_chamber_that_dips_below_the_floor_inside_one_step(solver):
+    """solve_ivp's events compare step ends only: both reported a converged orbit through
+    negative absolute pressure (see tests/solvers/test_periodic.py, DIPS_BELOW_THE_FLOOR)."""
+    from .test_periodic import DIPS_BELOW_THE_FLOOR
+
+    model = sd.load_case(DIPS_BELOW_THE_FLOOR).model()
+    with pytest.raises(sd.InputError, match=r"chamber 1 falls below fluid.min_pressure .* at psi = 170.78 deg"):
+        solver.solve(model)

@@ -200,6 +200,34 @@ class AbstractPeriodicSolver(ABC):
             return self.integrator
         return "Radau" if model.stiffness() > STIFF_THRESHOLD else "DOP853"
 
+    @staticmethod
+    def _dip_below_a_floor(model, sol, ts, kinds, mode, n) -> tuple[int, float] | None:
+        """(switch, azimuth) where a FAIL switch first falls to zero inside a step whose ends
+        are above it, or None: solve_ivp's events see a sign change between step ends only,
+        and a chamber of a liquid without air can dip below zero absolute and back within one
+        step (measured: shooting and marching at rtol 1e-6 reported a converged orbit through
+        negative pressure on a plain two-chamber damper, 5 MPa charge, moved by two harmonics,
+        whose chamber 1 meets the floor at 170.78 deg). Looked for at a quarter, half and three
+        quarters of each step on its dense output, as the compiled integrators look at its
+        middle and its lowest point."""
+        from scipy.optimize import brentq
+
+        fails = [k for k, kind in enumerate(kinds) if kind == FAIL]
+        if not fails:
+            return None
+
+        def floor(k, psi):
+            return float(model.switches(psi, sol(psi)[:n], mode)[k])
+
+        for start, end in zip(ts[:-1], ts[1:], strict=True):
+            for fraction in (0.25, 0.5, 0.75):
+                psi = start + fraction * (end - start)
+                g = model.switches(psi, sol(psi)[:n], mode)
+                for k in fails:
+                    if g[k] <= 0.0 and floor(k, start) > 0.0:
+                        return k, brentq(lambda t, k=k: floor(k, t), start, psi, xtol=1e-12)
+        return None
+
     def integrate_period(self, model, fun, x0, atol, method, jac=None, mode0=None) -> PeriodResult:
         """One period [0, 2 pi] with solve_ivp, restarted at every zero crossing of the
         model's ``crossing_states``, at every crossing of its switches and at every one of
@@ -258,6 +286,9 @@ class AbstractPeriodicSolver(ABC):
                     "Try a looser solver.rtol or another solver.integrator."
                 )
             ts = np.asarray(result.sol.ts)
+            dip = self._dip_below_a_floor(model, result.sol, ts, kinds, current, n)
+            if dip is not None:
+                raise InputError(model.switch_message(*dip))
             breakpoints.append(ts if not breakpoints else ts[1:])
             pieces.extend(result.sol.interpolants)
             modes.extend([current] * len(result.sol.interpolants))

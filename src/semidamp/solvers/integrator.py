@@ -569,18 +569,28 @@ def _crossed(kind, g_old, g_new):
 
 
 @nb.njit(**INNER)
+def dips(kind):
+    """Whether a switch of this kind is looked for inside a step as well as at its ends: an
+    EVENT (a poppet grazing its seat) and a FAIL (a chamber of a liquid without air dipping
+    below zero absolute and back: measured on a plain two-chamber damper at 5 MPa charge,
+    DOP853 at rtol 1e-6 and 1e-8 stepped over the floor that Radau and DOP853 at 1e-10 met at
+    170.78 deg, and reported a converged orbit through negative pressure)."""
+    return kind == EVENT or kind == FAIL
+
+
+@nb.njit(**INNER)
 def may_dip(sw_kind, g_old, g_new):
-    """Whether some EVENT switch is above zero at both ends of a step: it may have dipped to
-    zero and back inside it (a poppet grazing its seat), which the ends do not show."""
+    """Whether some EVENT or FAIL switch is above zero at both ends of a step: it may have
+    dipped to zero and back inside it, which the ends do not show."""
     for k in range(sw_kind.size):
-        if sw_kind[k] == EVENT and g_old[k] > 0.0 and g_new[k] > 0.0:
+        if dips(sw_kind[k]) and g_old[k] > 0.0 and g_new[k] > 0.0:
             return True
     return False
 
 
 @nb.njit(**INNER)
 def dip_at(sw_kind, g_old, g_mid, g_new, sw_tol):
-    """(fraction of the step, certain) of the first dip of an EVENT switch below minus its
+    """(fraction of the step, certain) of the first dip of an EVENT or FAIL switch below minus its
     tolerance inside a step, from its values at the step's start, middle and end: the middle
     itself when it is that low (certain), else the lowest point of the parabola through the
     three when that is (to be checked there); (2, False) when none.
@@ -591,7 +601,7 @@ def dip_at(sw_kind, g_old, g_mid, g_new, sw_tol):
     best, certain = 2.0, False
     for k in range(sw_kind.size):
         g0, gm, g1 = g_old[k], g_mid[k], g_new[k]
-        if sw_kind[k] != EVENT or not (g0 > 0.0 and g1 > 0.0):
+        if not dips(sw_kind[k]) or not (g0 > 0.0 and g1 > 0.0):
             continue
         if gm <= -sw_tol[k]:  # (a dip before the middle, of another switch, is looked for in the shorter step)
             best, certain = 0.5, True
@@ -627,7 +637,7 @@ def hermite_cubic(x, f0, x1, f1, h, Q):
 
 @nb.njit(**INNER)
 def grazed(switches, psi, c0, s0, x, Q, h, mode, p, sw_kind, sw_tol, g_old, g_new, xs, g_mid):
-    """The fraction of a step to take instead, so that it ends in a dip of an EVENT switch
+    """The fraction of a step to take instead, so that it ends in a dip of an EVENT or FAIL switch
     (see :func:`dip_at`), or 0: its switches at the middle and at the dip's lowest point on
     the step's cubic interpolant ``Q`` (:func:`cubic_at`), one or two evaluations of the
     switches and none of the right-hand side."""
@@ -643,7 +653,7 @@ def grazed(switches, psi, c0, s0, x, Q, h, mode, p, sw_kind, sw_tol, g_old, g_ne
     cs, sn = rotate(c0, s0, theta * h)
     switches(psi + theta * h, cs, sn, xs, mode, p, g_mid)
     for k in range(sw_kind.size):
-        if sw_kind[k] == EVENT and g_old[k] > 0.0 and g_mid[k] <= -sw_tol[k]:
+        if dips(sw_kind[k]) and g_old[k] > 0.0 and g_mid[k] <= -sw_tol[k]:
             return theta
     return 0.0
 
@@ -1248,7 +1258,7 @@ def integrate(rhs, jac, signals, switches, transition, both, p, x, mode, psi0, s
             cs, sn = rotate(c0, s0, h_try)
             switches(psi + h_try, cs, sn, x_new, mode, p, g_new)
             if may_dip(sw_kind, g_old, g_new):
-                # an EVENT switch above zero at both ends may have dipped through zero in
+                # an EVENT or FAIL switch above zero at both ends may have dipped through zero in
                 # between: measured on a buzzing poppet at rtol 1e-9, DOP853 stepped over two
                 # seatings a cycle that Radau found, and its peak force was 3.7e-4 off
                 hermite_cubic(x, f, x_new, K[N_STAGES], h_try, cubic)
