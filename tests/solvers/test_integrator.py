@@ -238,6 +238,30 @@ def test_the_deeper_of_two_nearly_equal_minima_is_found():
             assert summary.max_force == pytest.approx(reference.max_force, rel=1e-8), (integrator, rtol)
 
 
+# a buzzing 1 g relief poppet with check valves and seal friction: the force's minimum is the
+# deepest of 34 ripples within 1 % of it, the two deepest 0.055 N (6.5e-6 of the peak) apart
+# (benchmarks/study_crosscheck.py, seed 59)
+RIPPLED_MINIMUM = {"activity": {"kind": "multiharmonic", "cos": [0.25, -0.201, -0.247], "sin": [-0.296, 0.039, 0.117]},
+                   "damper": {"model": "two-chamber", "charge_pressure": 2e6},
+                   "relief": {"model": "dynamic", "max_area": 3e-05, "crack_pressure": 2e6, "full_open_pressure": 2.4e6,
+                              "mass": 0.001, "seat_diameter": 0.006, "damping_ratio": 0.7},
+                   "replenishment": {"pressure": 5e5, "crack_pressure": 2e4, "area": 2e-05},
+                   "friction": {"coulomb": 50.0, "viscous": 0.0, "smoothing_velocity": 0.01}}
+
+
+def test_the_deepest_of_many_rippled_minima_is_found():
+    """With six kept steps (three basins) DOP853 at rtol 1e-9 kept the steps of three shallower
+    ripples, whose samples happened to lie nearer their bottoms, and reported -8540.2632 N at
+    166.93 deg against -8540.3188 N at 165.32 deg (Radau at 1e-9, DOP853 at 1e-11)."""
+    from semidamp.solvers.compiled import CompiledShooting
+
+    model = sd.load_case(RIPPLED_MINIMUM).model()
+    reference = CompiledShooting(rtol=1e-11, tolerance=1e-11, integrator="DOP853").solve(model).summary(8)
+    summary = CompiledShooting(rtol=1e-9, tolerance=1e-9, integrator="DOP853").solve(model).summary(8)
+    assert summary.min_force == pytest.approx(reference.min_force, rel=1e-9)
+    assert summary.azimuth_min_deg == pytest.approx(reference.azimuth_min_deg, abs=1e-3)
+
+
 def test_a_landing_short_of_a_crossing_counts_only_for_a_switch_that_started_beyond_its_tolerance():
     lands = it.lands_on.py_func
     assert lands(-5e-10, 1.0, 1e-9, 1e-6)  # past the crossing, within the allowance

@@ -934,8 +934,13 @@ def _land(rhs, signals, both, switches, psi, c0, s0, x, f, h_full, mode, p, K, x
 # and, for a harmonic signal, at its stages) are kept, a row each of ``store``:
 # [psi, h, x (n), K (13 n)] and its modes; at the end those near the best are refined on
 # their dense output. A ripple of several nearly equal maxima (a chattering poppet) is
-# then found wherever its highest peak is, not only next to the highest sample.
-SLOTS = 6
+# then found wherever its highest peak is, not only next to the highest sample. Twelve slots
+# keep six basins: with six (three basins) a buzzing poppet's force, whose minimum is the
+# deepest of 34 ripples within 1 % of it, the two deepest 6.5e-6 of the peak apart, lost the
+# deepest to three ripples whose samples lay nearer their bottoms (DOP853 at rtol 1e-9:
+# -8540.2632 N at 166.93 deg against -8540.3188 N at 165.32 deg); the refinements cost 0.3-0.7 %
+# more evaluations on the buzzing poppets of benchmarks/bench_models.py, none elsewhere.
+SLOTS = 12
 #: Steps kept per basin of an extreme (the steps between two turns of the signal the other
 #: way): the step of the basin's best sample and the next best, one of which holds its
 #: extreme. Without the limit the small steps about one flat minimum took every slot: on a
