@@ -343,3 +343,19 @@ def test_the_scipy_solvers_find_a_chamber_that_dips_below_the_floor_inside_one_s
     model = sd.load_case(DIPS_BELOW_THE_FLOOR).model()
     with pytest.raises(sd.InputError, match=r"chamber 1 falls below fluid.min_pressure .* at psi = 170.78 deg"):
         solver.solve(model)
+
+
+def test_a_period_that_starts_beyond_a_seated_poppet_s_switch_lifts_it_at_once():
+    """A seated poppet with more than its preload on it at psi = 0: the compiled integrators
+    change its mode there, SciPy's events saw no crossing, and the period ran on with the
+    poppet seated until chamber 2 reached the floor at 0.70 deg (shooting and marching both
+    failed on a case whose orbit stays above 1.8 MPa). Started from the guess that showed it."""
+    from ..models.test_two_chamber import DROP_ABOVE_THE_CHARGE
+
+    model = sd.load_case(DROP_ABOVE_THE_CHARGE).model()
+    start = np.array([1.02786721e7, 1.50000950e5, 0.567, 0.0, 0.0, 0.0, 0.0])
+    solver = TimeMarching(rtol=1e-6, tolerance=1e-6)
+    result = solver.integrate_period(model, model.rhs_in_mode, start, 1e-6 * model.state_scale(),
+                                     solver.choose_integrator(model), jac=model.jacobian_in_mode)
+    assert result.crossings > 0
+    assert min(result.z_end[:2]) > 1e6

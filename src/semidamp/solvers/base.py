@@ -201,6 +201,17 @@ class AbstractPeriodicSolver(ABC):
         return "Radau" if model.stiffness() > STIFF_THRESHOLD else "DOP853"
 
     @staticmethod
+    def _settle(model, kinds, psi, z, mode) -> None:
+        """Apply the transitions of EVENT switches at or below zero at (psi, z), a bounded
+        number of times (a start on a switching surface, a transition that lands on another)."""
+        for _ in range(8):
+            g = model.switches(psi, z, mode)
+            again = [j for j, kind in enumerate(kinds) if kind == EVENT and g[j] <= 0.0]
+            if not again:
+                break
+            model.transition(again[0], psi, z, mode)
+
+    @staticmethod
     def _dip_below_a_floor(model, sol, ts, kinds, mode, n) -> tuple[int, float] | None:
         """(switch, azimuth) where a FAIL switch first falls to zero inside a step whose ends
         are above it, or None: solve_ivp's events see a sign change between step ends only,
@@ -254,6 +265,12 @@ class AbstractPeriodicSolver(ABC):
         stops = list(np.unique(kinks[(kinks > 0.0) & (kinks < TWO_PI)])) + [TWO_PI]
         t0, z = 0.0, np.array(x0, dtype=float)
         mode = np.array(model.initial_mode() if mode0 is None else mode0, dtype=np.int64)
+        if EVENT in kinds:
+            # a start beyond an EVENT switch (a seated poppet with more than its preload on it)
+            # changes mode there, as the compiled integrators do: no crossing would show it to
+            # the events, and the period ran on in the wrong mode (measured: from the guess of a
+            # damper whose poppet must lift at once, chamber 2 fell to the floor at 0.70 deg)
+            self._settle(model, kinds, t0, z, mode)
         directions = {i: self._direction_after(lambda t, y: fun(t, y, mode), t0, z, i) for i in watched}
         landed: dict[int, tuple[float, float]] = {}  # switch -> (side, direction), see _switch_event
         previous: dict[int, tuple[float, float]] = {}
@@ -321,12 +338,7 @@ class AbstractPeriodicSolver(ABC):
                 raise InputError(model.switch_message(switch, t0))
             if kind == EVENT:
                 model.transition(switch, t0, z, mode)
-                for _ in range(8):
-                    g = model.switches(t0, z, mode)
-                    again = [j for j, kd in enumerate(kinds) if kd == EVENT and g[j] <= 0.0]
-                    if not again:
-                        break
-                    model.transition(again[0], t0, z, mode)
+                self._settle(model, kinds, t0, z, mode)
             else:
                 # a LAND switch: the next segment starts on it, and only a crossing back (to the
                 # side it came from) counts, not the same crossing found again at the start
