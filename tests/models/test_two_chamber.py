@@ -42,6 +42,31 @@ def test_total_mass_is_constant_along_the_orbit():
     assert result.summary.chamber_pressure_min > 0 and result.summary.chamber_pressure_max > 3e6
 
 
+#: A quasi-static drop at psi = 0 (10.1 MPa) far above what the damper's relief poppet lets
+#: the orbit reach, on a 3 MPa charge (benchmarks/study_crosscheck.py --against shooting, seed 61).
+DROP_ABOVE_THE_CHARGE = {
+    "activity": {"kind": "multiharmonic", "cos": [-0.297, -0.136], "sin": [0.27, 0.208], "saturate": True,
+                 "minimum": 0.5},
+    "relief": {"model": "dynamic", "max_area": 3e-05, "crack_pressure": 2e6, "full_open_pressure": 2.4e6,
+               "mass": 0.001, "seat_diameter": 0.006, "damping_ratio": 4.0},
+    "damper": {"model": "two-chamber", "charge_pressure": 3e6},
+    "actuator": {"kind": "first-order", "bandwidth": 10.0, "rate_limit": 60.0},
+}
+
+
+def test_the_guess_has_the_charge_s_mass_even_where_the_quasi_static_drop_does_not_fit_it():
+    """The guess spread the quasi-static drop about the charge pressure and held the low chamber
+    at 5 % of the charge: its mass came out 0.3 % high, and the marching solver, which keeps the
+    mass it starts with, found the orbit of that mass, 2.2 MPa above the charge's (chamber
+    pressures 4.08-6.32 MPa against 1.85-4.09). The spread is now narrowed until the charge's
+    mass fits above that margin."""
+    model = sd.load_case(DROP_ABOVE_THE_CHARGE).model()
+    x0 = model.initial_state()
+    assert abs(model.invariants(0.0, x0, model.initial_mode())[0]) <= 1e-12 * model.invariant_scale()[0]
+    assert min(x0[:2]) > 0.05 * 3e6
+    assert x0[0] - x0[1] > 2e6  # still a spread, beyond the crack pressure
+
+
 def test_the_modulus_of_oil_with_air():
     fluid = sd.Fluid(1.0 / 1.5e9, air_fraction=0.005, polytropic_index=1.0)
     assert fluid.modulus(1e6) == pytest.approx(853e6, abs=1e6)  # MODEL.md section 8

@@ -242,7 +242,15 @@ class HydraulicDamper(KernelModel, AbstractDamperModel):
         if two:
             half = 0.5 * dp0
             low = fl.min_pressure + 0.05 * (p0 - fl.min_pressure)
-            chambers = self._with_charge_mass(max(p0 + half, low), max(p0 - half, low), header[dk.H_MASS0], low)
+            for _ in range(60):
+                chambers = self._with_charge_mass(max(p0 + half, low), max(p0 - half, low), header[dk.H_MASS0], low)
+                if min(chambers) > low:
+                    break
+                # the charge's mass does not fit this spread with both chambers above the floor's
+                # margin: a narrower one (the quasi-static drop can be far above what a relief
+                # valve lets the orbit reach). Measured: a start with the mass 0.3 % high made
+                # the marching solver find the orbit 2.2 MPa above the charge's
+                half *= 0.8
         else:
             chambers = [dp0]
         x0 = np.array(chambers + initial + ([0.0] * 4 if self.relief is not None else []), dtype=float)
