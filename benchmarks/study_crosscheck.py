@@ -6,7 +6,9 @@ with rate limits, check valves, leakage, seal friction; a harmonic, piecewise cu
 multiharmonic schedule, saturated or not; a two-harmonic stroke, or the reference blade's
 lag hinge moving the damper) and solves each
 with the compiled DOP853 and the compiled Radau at rtol = tolerance = 1e-9 (``--rtol``: another,
-where users run, 1e-6 say). Two independent integrations of one orbit agree to about that, so a
+where users run, 1e-6 say; ``--against shooting``: the compiled DOP853 against SciPy's shooting,
+an independent implementation of the model's equations, events and Newton, far slower, so
+fewer cases). Two independent integrations of one orbit agree to about that, so a
 case whose harmonics, W_PC or peak force differ by more than 1e-6, or 100 rtol where that is
 more (of the peak, relative), is a defect or an ill-conditioned orbit
 (a Floquet multiplier within 1e-3 of 1); those cases are printed as case mappings to solve again.
@@ -22,8 +24,17 @@ damper below zero absolute pressure, where DOP853 converged on a spurious stands
 the small steps about one flat minimum of the force crowding out the step that held a deeper
 one, (seed 37, --rtol 1e-6) an overdamped poppet chattering at its seat, landed short of each
 crossing where its switch rested within tolerance, and (seed 41) Radau's steps failing to follow
-a crossing within 1e-14 rad of a step's start under that landing rule. Open (seed 47, --rtol
-1e-6): DOP853's max force 1.7e-3 high on an overdamped 260 Hz poppet, which auto gives it.
+a crossing within 1e-14 rad of a step's start under that landing rule. At --rtol 1e-6, seed 47:
+Newton moving the lift of a poppet seated at the window's start that lifted inside its first
+windows (16-22 % off), a chamber dipping below the floor inside one step (a converged orbit
+through negative pressure), DOP853's Newton not converging on an overdamped poppet with a
+rate-limited actuator (auto now retries with Radau); seed 59 at 1e-9: the deepest of 34 rippled
+minima of a buzzing poppet's force lost from the kept steps (6.5e-6 of the peak); seed 61
+against shooting at 1e-8: SciPy's solvers not changing a seated poppet's mode at a start
+beyond its switch, and a guess whose mass was 0.3 % off the charge's, which the marching
+solver kept (its orbit 2.2 MPa high). Left as they are: DOP853's peak force on buzzing or
+overdamped poppets at rtol 1e-6 (6e-4 to 3.4e-3 of the peak; the harmonics to 3e-5): a
+self-excited oscillation's phase error over its tens of cycles; at 1e-8 it is within 3.4e-5.
 """
 
 from __future__ import annotations
@@ -114,6 +125,9 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--seconds", type=float, default=300.0)
     parser.add_argument("--rtol", type=float, default=1e-9, help="rtol = tolerance of both solves (1e-9)")
+    parser.add_argument("--against", choices=("radau", "shooting"), default="radau",
+                        help="the second solver: the compiled Radau (default) or SciPy's shooting, an independent "
+                             "implementation of the model's equations and of Newton (slower: fewer cases)")
     args = parser.parse_args()
     threshold = max(TOLERANCE, 100 * args.rtol)
     rng = random.Random(args.seed)
@@ -128,9 +142,10 @@ def main() -> None:
             print(f"not buildable: {json.dumps(case)}: {exc}", flush=True)
             continue
         summaries, reasons = [], []
-        for integrator in ("DOP853", "Radau"):
+        second = (CompiledShooting(rtol=args.rtol, tolerance=args.rtol, integrator="Radau") if args.against == "radau"
+                  else sd.Shooting(rtol=args.rtol, tolerance=args.rtol))
+        for solver in (CompiledShooting(rtol=args.rtol, tolerance=args.rtol, integrator="DOP853"), second):
             try:
-                solver = CompiledShooting(rtol=args.rtol, tolerance=args.rtol, integrator=integrator)
                 summaries.append(solver.solve(model).summary(8))
             except (ConvergenceError, InputError) as exc:
                 reasons.append(str(exc))
