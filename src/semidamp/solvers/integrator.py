@@ -939,7 +939,8 @@ def _land(rhs, signals, both, switches, psi, c0, s0, x, f, h_full, mode, p, K, x
 # deepest of 34 ripples within 1 % of it, the two deepest 6.5e-6 of the peak apart, lost the
 # deepest to three ripples whose samples lay nearer their bottoms (DOP853 at rtol 1e-9:
 # -8540.2632 N at 166.93 deg against -8540.3188 N at 165.32 deg); the refinements cost 0.3-0.7 %
-# more evaluations on the buzzing poppets of benchmarks/bench_models.py, none elsewhere.
+# more evaluations on the buzzing poppets of benchmarks/bench_models.py, none elsewhere, and
+# the longer search 1.4-2.0 % of the time of a single-state or two-chamber solve.
 SLOTS = 12
 #: Steps kept per basin of an extreme (the steps between two turns of the signal the other
 #: way): the step of the basin's best sample and the next best, one of which holds its
