@@ -206,6 +206,7 @@ def test_the_soft_inplane_rotor_has_its_lag_frequency():
         ({"rotor": {}, "excitation": {"amplitude": 0.01}}, r"remove the \[excitation\] table"),
         ({"rotor": {"lag_momnt": {"cos": [1.0]}}}, "did you mean 'lag_moment'"),
         ({"rotor": {"lag_moment": {"cos": ["big"]}}}, r"rotor.lag_moment.cos\[0\]"),
+        ({"rotor": {}, "replenishment": {"pressure": 1e6}}, r"check valves need damper.model = 'two-chamber'"),
     ],
 )
 def test_bad_rotor_input_names_the_key(mapping, message):
@@ -282,3 +283,20 @@ def test_the_rotor_s_fused_kernel_is_its_rhs_and_signals(extra):
     for psi in np.linspace(0.1, 6.2, 9):
         x = np.asarray(system.initial_state) + 0.3 * system.state_scale * rng.standard_normal(system.n_states)
         assert_fused_kernel_matches(rk, system, float(psi), x, np.asarray(system.initial_mode).copy())
+
+
+@pytest.mark.parametrize("extra", [{"damper": {"model": "two-chamber", "charge_pressure": 1e6}},
+                                   {"damper": {"model": "two-chamber", "charge_pressure": 2e6},
+                                    "fluid": {"air_fraction": 0.005}}], ids=["liquid", "air"])
+def test_check_valves_on_a_blade_fill_the_chambers_until_the_blade_s_own_orbit_just_cracks_them(extra):
+    """The mass the orbit keeps is the charge whose orbit with the valves shut has its lowest
+    pressure where they crack. Found from the damper's own orbit on the blade's guessed motion,
+    it was 10 kPa low (a different stroke): the valves then passed fluid on the orbit, and no
+    periodic orbit kept that mass (the liquid case did not converge)."""
+    case = {"rotor": {}, "replenishment": {"pressure": 1e6, "crack_pressure": 2e4, "area": 2e-5}, **extra}
+    result = sd.solve_rotor(case)
+    s = result.damper
+    assert s.chamber_pressure_min == pytest.approx(1e6 - 2e4, rel=1e-8)
+    flow = result.solution.grid(721)["flow_check"]
+    assert np.max(np.abs(flow)) < 1e-9 * np.max(np.abs(result.solution.grid(721)["flow_piston"]))
+    assert s.energy["relative_residual"] < 1e-8

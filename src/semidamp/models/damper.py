@@ -12,6 +12,7 @@ NumPy implementation of Eq. 16 that the tests compare with.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import replace
 
 import numpy as np
@@ -80,6 +81,56 @@ def quasi_static_drop(valve: ActiveValve, geometry: DamperGeometry, excitation, 
     return np.asarray(valve.pressure_drop(geometry.piston_area * velocity, psi), dtype=float)
 
 
+def replenished_charge(charge_pressure: float, replenishment: Replenishment,
+                       shut: Callable[[float], KernelModel]) -> float:
+    """The charge pressure whose mass the periodic orbit with check valves has.
+
+    Check valves only add fluid, and a chamber they do not reach keeps its mass: every
+    orbit on which they stay shut is periodic, so the orbit alone does not fix the mass.
+    The one a damper reaches from its charge p0 has p0's mass when its lowest chamber
+    pressure stays at or above where the valves crack (p_c - p_crack); otherwise the
+    valves fill it until that lowest pressure is exactly there and they pass nothing
+    more. That charge is found by Brent's method on orbits without the valves (the
+    lowest pressure rises with the charge), each solved by the compiled shooting.
+    ``shut(charge)`` is the model with the valves shut, charged at ``charge``: the damper
+    alone on its prescribed motion, or the damper on its blade, whose motion the charge
+    changes (the damper's own orbit on the blade's guessed motion misses the cracking
+    point there: measured 336 Pa below it, and no orbit then kept that mass).
+    """
+    from scipy.optimize import brentq
+
+    from semidamp.solvers.auto import AutoSolver
+
+    target = replenishment.pressure - replenishment.crack_pressure
+    # auto: where Newton stalls at the integrator's noise it solves once more at rtol / 10
+    # (measured: plain two-chamber cases with check valves stalled at 1.7-4 x 1e-10 and
+    # could not be built)
+    solver = AutoSolver(rtol=1e-10, tolerance=1e-10, raise_on_failure=False)
+
+    def margin(charge: float) -> float:
+        """Lowest chamber pressure over the orbit charged at ``charge``, minus target
+        (-target where that orbit falls below the floor: then the valves are needed)."""
+        solution = solver.solve(shut(charge))
+        if solution.report.status == "invalid-input":
+            return -target
+        if not solution.report.converged:
+            raise InputError(f"the orbit with the check valves shut at a charge of {charge:g} Pa does not "
+                             f"converge ({solution.report.message}); the replenished mass cannot be found.")
+        return solution.summary(0).chamber_pressure_min - target
+
+    p0 = charge_pressure
+    below = margin(p0)
+    if below >= 0.0:
+        return p0
+    # the lowest pressure rises about one for one with the charge: step up until above
+    high = p0 + max(-below, target)
+    for _ in range(40):
+        if margin(high) >= 0.0:
+            break
+        high += 2.0 * (high - p0)
+    return brentq(margin, p0, high, xtol=1e-10 * high, rtol=1e-12)
+
+
 class HydraulicDamper(KernelModel, AbstractDamperModel):
     """A damper of the real device's parts, solved on the compiled path.
 
@@ -90,14 +141,16 @@ class HydraulicDamper(KernelModel, AbstractDamperModel):
     valve is part of the valve's restrictor network); ``replenishment`` check valves need
     two chambers. ``pressure_scale`` (Pa) replaces the quasi-static peak as the states'
     scale, and ``start_drop`` (Pa) is the quasi-static drop at psi = 0 when the caller has
-    sampled it already.
+    sampled it already. ``orbit_charge`` (Pa) is the charge whose mass the orbit with
+    ``replenishment`` has (:func:`replenished_charge`) when the caller found it: the damper
+    on a blade finds it from the blade's orbits; otherwise it is found on ``excitation``.
     """
 
     def __init__(self, geometry: DamperGeometry, fluid: Fluid, valve: ActiveValve, excitation: AbstractExcitation,
                  chambers: str = "single-state", actuator: Actuator | None = None,
                  relief: DynamicRelief | None = None, replenishment: Replenishment | None = None,
                  friction: Friction | None = None, pressure_scale: float | None = None,
-                 start_drop: float | None = None) -> None:
+                 start_drop: float | None = None, orbit_charge: float | None = None) -> None:
         if chambers not in CHAMBER_MODELS:
             raise InputError(f"damper.model = {chambers!r} is unknown; allowed: {', '.join(CHAMBER_MODELS)}.")
         if fluid.incompressible:
@@ -117,6 +170,7 @@ class HydraulicDamper(KernelModel, AbstractDamperModel):
         self.replenishment, self.friction = replenishment, friction
         self.pressure_scale = pressure_scale
         self._start_drop = start_drop  # the quasi-static drop at psi = 0 when the caller has it
+        self.orbit_charge = orbit_charge
         if two and not geometry.charge_pressure > fluid.min_pressure:
             raise InputError(
                 f"damper.charge_pressure = {geometry.charge_pressure:g} Pa must be above fluid.min_pressure = "
@@ -227,7 +281,11 @@ class HydraulicDamper(KernelModel, AbstractDamperModel):
         header[dk.H_SCALE] = pscale
         header[dk.H_REF] = valve.reference
         if two:
-            orbit_charge = p0 if self.replenishment is None else self._replenished_charge()
+            orbit_charge = p0
+            if self.replenishment is not None:
+                if self.orbit_charge is None:
+                    self.orbit_charge = replenished_charge(p0, self.replenishment, self._shut)
+                orbit_charge = self.orbit_charge
             header[dk.H_MASS0] = (header[dk.H_RHO] * (g.chamber_volume + g.chamber_volume_2)
                                   / self._specific_volume(orbit_charge))
         exc = packing.excitation(self.excitation)
@@ -322,54 +380,6 @@ class HydraulicDamper(KernelModel, AbstractDamperModel):
         modulus = float(fl.modulus(g.charge_pressure)) if self.chambers == "two-chamber" else fl.bulk_modulus
         return modulus * (1.0 / g.chamber_volume + 1.0 / g.chamber_volume_2) * slope / self.excitation.angular_frequency
 
-    def _replenished_charge(self) -> float:
-        """The charge pressure whose mass the periodic orbit with check valves has.
-
-        Check valves only add fluid, and a chamber they do not reach keeps its mass: every
-        orbit on which they stay shut is periodic, so the orbit alone does not fix the mass.
-        The one a damper reaches from its charge p0 has p0's mass when its lowest chamber
-        pressure stays at or above where the valves crack (p_c - p_crack); otherwise the
-        valves fill it until that lowest pressure is exactly there and they pass nothing
-        more. That charge is found by Brent's method on orbits without the valves (the
-        lowest pressure rises with the charge), each solved by the compiled shooting.
-        """
-        from scipy.optimize import brentq
-
-        from semidamp.solvers.auto import AutoSolver
-
-        r, fl = self.replenishment, self.fluid
-        target = r.pressure - r.crack_pressure
-        # auto: where Newton stalls at the integrator's noise it solves once more at rtol / 10
-        # (measured: plain two-chamber cases with check valves stalled at 1.7-4 x 1e-10 and
-        # could not be built)
-        solver = AutoSolver(rtol=1e-10, tolerance=1e-10, raise_on_failure=False)
-
-        def margin(charge: float) -> float:
-            """Lowest chamber pressure over the orbit charged at ``charge``, minus target
-            (-target where that orbit falls below the floor: then the valves are needed)."""
-            geometry = replace(self.geometry, charge_pressure=charge)
-            shut = HydraulicDamper(geometry, fl, self.valve, self.excitation, self.chambers, self.actuator,
-                                   self.relief, None, self.friction, self.pressure_scale)
-            solution = solver.solve(shut)
-            if solution.report.status == "invalid-input":
-                return -target
-            if not solution.report.converged:
-                raise InputError(f"the orbit with the check valves shut at a charge of {charge:g} Pa does not "
-                                 f"converge ({solution.report.message}); the replenished mass cannot be found.")
-            return solution.summary(0).chamber_pressure_min - target
-
-        p0 = self.geometry.charge_pressure
-        below = margin(p0)
-        if below >= 0.0:
-            return p0
-        # the lowest pressure rises about one for one with the charge: step up until above
-        high = p0 + max(-below, target)
-        for _ in range(40):
-            if margin(high) >= 0.0:
-                break
-            high += 2.0 * (high - p0)
-        return brentq(margin, p0, high, xtol=1e-10 * high, rtol=1e-12)
-
     def _with_charge_mass(self, p1: float, p2: float, mass0: float, low: float) -> list[float]:
         """(p1 + s, p2 + s) with the common shift s that gives the chambers at psi = 0 the
         charge's mass (Newton on s), so that even a marching solver starts on the orbit's mass."""
@@ -413,7 +423,13 @@ class HydraulicDamper(KernelModel, AbstractDamperModel):
 
     def with_pressure_scale(self, scale: float):
         return HydraulicDamper(self.geometry, self.fluid, self.valve, self.excitation, self.chambers, self.actuator,
-                               self.relief, self.replenishment, self.friction, pressure_scale=float(scale))
+                               self.relief, self.replenishment, self.friction, pressure_scale=float(scale),
+                               orbit_charge=self.orbit_charge)
+
+    def _shut(self, charge: float) -> HydraulicDamper:
+        """This damper with its check valves shut, charged at ``charge`` (Pa)."""
+        return HydraulicDamper(replace(self.geometry, charge_pressure=charge), self.fluid, self.valve, self.excitation,
+                               self.chambers, self.actuator, self.relief, None, self.friction, self.pressure_scale)
 
     def switch_message(self, k, psi):
         if k in (dk.SW_FLOOR, dk.SW_FLOOR + 1):

@@ -13,7 +13,7 @@ the Floquet multipliers.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -23,7 +23,7 @@ from semidamp.excitation import MultiharmonicMotion
 from semidamp.models import damper_kernel as dk
 from semidamp.models import rotor_kernel as rk
 from semidamp.models.base import AbstractDamperModel, KernelModel
-from semidamp.models.damper import HydraulicDamper, quasi_static_drop
+from semidamp.models.damper import HydraulicDamper, quasi_static_drop, replenished_charge
 from semidamp.models.kernels import FAIL, CompiledSystem, Kernels
 
 TWO_PI = 2.0 * math.pi
@@ -192,13 +192,25 @@ class RotorModel(KernelModel, AbstractDamperModel):
     summary is read from the same solution; the rotor's signals follow (rotor_kernel).
     """
 
-    def __init__(self, damper_parts: dict, rotor: Rotor, pressure_scale: float | None = None) -> None:
+    def __init__(self, damper_parts: dict, rotor: Rotor, pressure_scale: float | None = None,
+                 orbit_charge: float | None = None) -> None:
         self.rotor = rotor
         self.damper_parts = dict(damper_parts)
         guess = self._linear_guess(damper_parts, rotor)
         self.guess = guess
+        replenishment = damper_parts.get("replenishment")
+        if replenishment is not None and orbit_charge is None and damper_parts.get("chambers") == "two-chamber":
+            # the mass the orbit keeps is found from the blade's orbits with the valves shut,
+            # not the damper's on the guessed motion (the charge changes the blade's motion);
+            # without two chambers the damper below refuses the check valves by name
+            geometry = damper_parts["geometry"]
+            orbit_charge = replenished_charge(geometry.charge_pressure, replenishment, lambda charge: RotorModel(
+                {**damper_parts, "geometry": replace(geometry, charge_pressure=charge), "replenishment": None},
+                rotor, pressure_scale))
+        self.orbit_charge = orbit_charge
         try:
-            damper = HydraulicDamper(excitation=guess, pressure_scale=pressure_scale, **damper_parts)
+            damper = HydraulicDamper(excitation=guess, pressure_scale=pressure_scale, orbit_charge=orbit_charge,
+                                     **damper_parts)
         except InputError as exc:
             if "stroke empties" in str(exc):
                 geometry = damper_parts["geometry"]
@@ -297,7 +309,7 @@ class RotorModel(KernelModel, AbstractDamperModel):
         return self.damper.scale_reference()
 
     def with_pressure_scale(self, scale: float):
-        return RotorModel(self.damper_parts, self.rotor, pressure_scale=float(scale))
+        return RotorModel(self.damper_parts, self.rotor, pressure_scale=float(scale), orbit_charge=self.orbit_charge)
 
     def switch_message(self, k, psi):
         if k >= dk.N_SWITCHES:
