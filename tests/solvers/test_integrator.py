@@ -312,3 +312,23 @@ def test_radau_lands_a_crossing_at_once_where_its_steps_cannot_follow_it():
     peaks = [CompiledShooting(rtol=1e-9, tolerance=1e-9, integrator=integrator).solve(model).summary(8).peak_force
              for integrator in ("Radau", "DOP853")]
     assert peaks[0] == pytest.approx(peaks[1], rel=1e-8)
+
+
+# a blade with a rate-limited actuator (benchmarks/study_crosscheck.py --rtol 1e-6, seed 71)
+RATE_LIMIT_AT_ONCE = {"activity": {"kind": "harmonic", "order": 4, "amplitude": 0.498, "phase_deg": 114.8},
+                      "rotor": {}, "actuator": {"kind": "second-order", "natural_frequency": 50.0,
+                                                "damping_ratio": 0.7, "rate_limit": 5.0}}
+
+
+@pytest.mark.parametrize("rtol", [1e-6, 1e-8])
+def test_radau_s_step_after_an_event_is_the_old_dynamics_not_the_landing_s(rtol):
+    """The actuator left its rate limit and entered it again 2e-15 rad later: Radau's next
+    step grew from that landing's length, stayed below 1e-14 rad and failed (step too small).
+    After a mode change it now starts from the step the old dynamics accepted, as DOP853 does."""
+    from semidamp.solvers.compiled import CompiledShooting
+
+    model = sd.load_case(RATE_LIMIT_AT_ONCE).model()
+    reference = CompiledShooting(rtol=1e-10, tolerance=1e-10, integrator="DOP853").solve(model).summary(8)
+    solution = CompiledShooting(rtol=rtol, tolerance=rtol, integrator="Radau").solve(model).summary(8)
+    assert solution.peak_force == pytest.approx(reference.peak_force, rel=10 * rtol)
+    assert np.max(np.abs(solution.harmonics.cos - reference.harmonics.cos)) < 10 * rtol * reference.peak_force

@@ -772,6 +772,7 @@ def integrate_radau(rhs, jac, signals, switches, transition, both, p, x, mode, p
             break
         lands = lands and h_taken == h_try
         h_try = h_taken
+        h_full = h_taken  # the step the current dynamics accepted, before any landing shortens it
         counters[COUNT_ACCEPTED] += 1
         dense_polynomial(Z, Q_try)
         # ------------------------------------------------------------------ switches
@@ -896,7 +897,11 @@ def integrate_radau(rhs, jac, signals, switches, transition, both, p, x, mode, p
                 break
             stop_now = event == stop_switch
             if sw_kind[event] == EVENT:
-                # new dynamics: a fresh Jacobian, no extrapolated guess, no error memory
+                # new dynamics: a fresh Jacobian, no extrapolated guess, no error memory, and
+                # the step restarts from the one the old dynamics accepted, not from the
+                # landing's length (measured: a rate limit entered 2e-15 rad after it was left,
+                # on a blade, took the next steps below 1e-14 rad and failed)
+                h_next = h_full
                 njev += step_jacobian(rhs, jac, has_jac, psi, c0, s0, x, f, h_next, mode, p, J, xs, fa, fb, xscale)
                 rs[RS_CURRENT_JAC] = 1.0
                 rs[RS_HAS_LU] = 0.0
