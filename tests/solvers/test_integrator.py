@@ -157,7 +157,11 @@ def test_a_dip_of_an_event_switch_inside_a_step_is_found_from_its_middle():
         return _dip_at(kinds, np.array([g0]), np.array([gm]), np.array([g1]), np.array([tolerance]))
 
     assert dip(1.0, -0.1, 1.0) == (0.5, True)  # below zero at the middle
-    assert dip(1.0, 0.2, 1.0)[0] > 1.0  # the parabola stays above zero
+    assert dip(1.0, 0.5, 1.0)[0] > 1.0  # the parabola stays well above zero
+    # it comes down to a fifth of the ends: only an estimate of the lowest point, to be checked
+    # on the step's interpolant (a ringing poppet's seating was stepped over, see below)
+    assert dip(1.0, 0.2, 1.0) == (0.5, False)
+    assert dip(5.635e-5, 4.323e-6, 1.129e-5)[0] == pytest.approx(0.691, abs=1e-3)
     theta, certain = dip(0.1, 0.05, 0.9)  # its lowest point, 0.278, is below zero: to be checked there
     assert theta == pytest.approx(1.0 / 3.6) and not certain
     assert dip(-1.0, -2.0, -1.0)[0] > 1.0  # below zero at both ends: no crossing of an EVENT switch
@@ -191,6 +195,33 @@ def test_the_explicit_integrator_does_not_step_over_a_poppet_grazing_its_seat():
         gap = np.hypot(summary.harmonics.cos - reference.harmonics.cos, summary.harmonics.sin - reference.harmonics.sin)
         assert gap.max() <= 1e-7 * reference.peak_force, rtol
         assert summary.work_per_cycle == pytest.approx(reference.work_per_cycle, rel=1e-7), rtol
+
+
+# an overdamped poppet (4 g, damping ratio 2) ringing with the chambers after it lifts, seating
+# and lifting again every 3 deg (benchmarks/study_crosscheck.py --rtol 1e-6, seed 73)
+RINGING = {"activity": {"kind": "piecewise", "azimuth_deg": [0, 20, 235, 360],
+                        "perturbation": [0.0, -0.72, -0.46, 0.0]},
+           "damper": {"model": "two-chamber", "charge_pressure": 2e6},
+           "relief": {"model": "dynamic", "max_area": 3e-5, "crack_pressure": 2e6, "full_open_pressure": 2.4e6,
+                      "mass": 0.004, "seat_diameter": 0.006, "damping_ratio": 2.0},
+           "actuator": {"kind": "first-order", "bandwidth": 10.0},
+           "replenishment": {"pressure": 5e5, "crack_pressure": 2e4, "area": 2e-5}}
+
+
+def test_the_explicit_integrator_does_not_step_over_a_seating_whose_parabola_stays_above_the_seat():
+    """DOP853 at rtol 1e-6 stepped over the last seating at 134.68 deg (in one step the lift fell
+    from 5.6e-5 to 1.1e-5 m; the parabola through its start, middle and end stayed above the seat,
+    its cubic did not): the poppet rang on and the force's minimum came out 1.1 % off, the
+    harmonics 5.3e-5 of the peak. Four such cases of that study came out 4e-4 to 1.1e-2 off."""
+    from semidamp.solvers.compiled import CompiledShooting
+
+    model = sd.load_case(RINGING).model()
+    reference = CompiledShooting(rtol=1e-10, tolerance=1e-10, integrator="DOP853").solve(model).summary(8)
+    summary = CompiledShooting(rtol=1e-6, tolerance=1e-6, integrator="DOP853").solve(model).summary(8)
+    assert summary.peak_force == pytest.approx(reference.peak_force, rel=1e-5)
+    gap = np.hypot(summary.harmonics.cos - reference.harmonics.cos, summary.harmonics.sin - reference.harmonics.sin)
+    assert gap.max() <= 1e-6 * reference.peak_force
+    assert summary.work_per_cycle == pytest.approx(reference.work_per_cycle, rel=1e-6)
 
 
 def test_one_basin_of_nearly_equal_extremes_does_not_take_every_slot():

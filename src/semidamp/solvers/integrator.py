@@ -588,12 +588,19 @@ def may_dip(sw_kind, g_old, g_new):
     return False
 
 
+#: A dip whose parabola through a step's start, middle and end comes down to this part of the
+#: lower end's value (an end beyond the switch's tolerance) is checked on the step's
+#: interpolant at the parabola's lowest point.
+DIP_SUSPECT = 0.25
+
+
 @nb.njit(**INNER)
 def dip_at(sw_kind, g_old, g_mid, g_new, sw_tol):
     """(fraction of the step, certain) of the first dip of an EVENT or FAIL switch below minus its
     tolerance inside a step, from its values at the step's start, middle and end: the middle
     itself when it is that low (certain), else the lowest point of the parabola through the
-    three when that is (to be checked there); (2, False) when none.
+    three when that is, or comes within DIP_SUSPECT of the lower end (to be checked there on the
+    step's interpolant); (2, False) when none.
 
     A dip shallower than the switch's tolerance is no crossing, as a landing within it is no
     crossing yet (:func:`lands_on`): a poppet resting at its seat, lifted off with no net
@@ -610,7 +617,15 @@ def dip_at(sw_kind, g_old, g_mid, g_new, sw_tol):
         b = -3.0 * g0 + 4.0 * gm - g1
         if a > 0.0:
             theta = -b / (2.0 * a)
-            if 0.0 < theta < 1.0 and g0 + theta * (b + a * theta) <= -sw_tol[k] and theta < best and not certain:
+            # the parabola only estimates the lowest point: one that comes down to a small part
+            # of the ends' values is looked at too (measured: a ringing poppet's lift fell from
+            # 5.6e-5 m to 1.1e-5 in one step of DOP853 at rtol 1e-6; the parabola's lowest
+            # value was +1e-7 m, the cubic's -4e-7 m, and the seating that Radau and DOP853 at
+            # 1e-10 find there was stepped over: the force's minimum came out 1.1 % off)
+            low = g0 + theta * (b + a * theta)
+            lower_end = min(g0, g1)
+            suspect = lower_end > sw_tol[k] and low <= DIP_SUSPECT * lower_end
+            if 0.0 < theta < 1.0 and (low <= -sw_tol[k] or suspect) and theta < best and not certain:
                 best = theta
     return best, certain
 
