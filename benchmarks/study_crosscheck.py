@@ -32,9 +32,15 @@ rate-limited actuator (auto now retries with Radau); seed 59 at 1e-9: the deepes
 minima of a buzzing poppet's force lost from the kept steps (6.5e-6 of the peak); seed 61
 against shooting at 1e-8: SciPy's solvers not changing a seated poppet's mode at a start
 beyond its switch, and a guess whose mass was 0.3 % off the charge's, which the marching
-solver kept (its orbit 2.2 MPa high). Left as they are: DOP853's peak force on buzzing or
-overdamped poppets at rtol 1e-6 (6e-4 to 3.4e-3 of the peak; the harmonics to 3e-5): a
-self-excited oscillation's phase error over its tens of cycles; at 1e-8 it is within 3.4e-5.
+solver kept (its orbit 2.2 MPa high); seed 71 at 1e-6: on a blade, the check valves' replenished
+charge found from the damper's orbit on the guessed motion, not the blade's (the valves passed
+fluid on the orbit and Newton stalled), and Radau's step after an event growing from a landing
+of 2e-15 rad (a rate limit left and entered again at once); seed 73 at 1e-6: a ringing poppet's
+seating stepped over where the parabola of its switch over a step stayed above the seat while
+the step's cubic went below it (peaks 4e-4 to 1.1e-2 off). Left as they are: a poppet whose lift
+only touches its seat (a graze 100 times the lift's tolerance deep) seats or not depending on the
+global error before it; DOP853 at rtol 1e-6 misses such touches (seed 71: peaks 9.3e-4 and
+1.3e-3 off), from 1e-7 it is within 3e-7.
 """
 
 from __future__ import annotations
