@@ -359,3 +359,26 @@ def test_a_period_that_starts_beyond_a_seated_poppet_s_switch_lifts_it_at_once()
                                      solver.choose_integrator(model), jac=model.jacobian_in_mode)
     assert result.crossings > 0
     assert min(result.z_end[:2]) > 1e6
+
+
+# a blade with a two-chamber damper whose chambers fall to 10 kPa (0.1 % air, 1 MPa charge):
+# benchmarks/study_crosscheck.py --against shooting, seed 79
+NEAR_VACUUM_ON_A_BLADE = {"activity": {"kind": "harmonic", "order": 4, "amplitude": 0.463, "phase_deg": 124.0},
+                          "rotor": {}, "damper": {"model": "two-chamber", "charge_pressure": 1e6},
+                          "fluid": {"air_fraction": 0.001}}
+
+
+def test_shooting_takes_the_variational_monodromy_of_a_hybrid_model_whose_periods_change_no_mode():
+    """The damper's layout has EVENT switches (poppets, actuator) that this case does not use:
+    SciPy's shooting took its monodromy matrix from differences of the period map (good to about
+    rtol / 1e-6) and stalled at 1.0e-7 for 30 iterations at rtol 1e-8. With the variational
+    equation while no mode changes it converges as the compiled solvers do."""
+    from semidamp.solvers.compiled import CompiledShooting
+
+    model = sd.load_case(NEAR_VACUUM_ON_A_BLADE).model()
+    solution = Shooting(rtol=1e-8, tolerance=1e-8).solve(model)
+    assert solution.report.iterations <= 4
+    compiled = CompiledShooting(rtol=1e-10, tolerance=1e-10).solve(model).summary(8)
+    summary = solution.summary(8)
+    assert summary.peak_force == pytest.approx(compiled.peak_force, rel=1e-7)
+    assert summary.chamber_pressure_min == pytest.approx(compiled.chamber_pressure_min, rel=1e-6)

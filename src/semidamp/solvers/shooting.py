@@ -39,6 +39,14 @@ def held_by_mode(model, psi: float, x: np.ndarray, mode: np.ndarray) -> np.ndarr
     return (rate == 0.0) & np.all(jacobian == 0.0, axis=1)
 
 
+def _changes_mode(result, mode: np.ndarray) -> bool:
+    """Whether a period integrated from ``mode`` changed mode anywhere (its variational
+    equation then misses the saltations)."""
+    if result.mode_end is not None and not np.array_equal(result.mode_end, mode):
+        return True
+    return any(not np.array_equal(m, mode) for m in (result.modes or ()))
+
+
 def newton_step(monodromy, gap, residual, gradient, scale, invariant_scale, held=None) -> np.ndarray:
     """(M - I) dx = -G and C dx = -r in scaled variables, by least squares; the ``held``
     states (a mode holds them) are not unknowns: their step is 0."""
@@ -147,7 +155,14 @@ class Shooting(AbstractPeriodicSolver):
         method = self.choose_integrator(model)
         scale = model.state_scale()
         hybrid = EVENT in model.switch_kinds()
-        atol = self.rtol * scale if hybrid else np.concatenate([self.rtol * scale, np.full(n * n, self.rtol)])
+        atol = self.rtol * scale
+        atol_augmented = np.concatenate([atol, np.full(n * n, self.rtol)])
+        # A hybrid model's monodromy matrix comes from the variational equation while its periods
+        # change no mode (a damper's layout has EVENT switches for parts it may not have, or whose
+        # poppets stay seated), else from differences of the period map, which reach only about
+        # rtol / 1e-6 (measured: on a blade with chambers near 10 kPa Newton then stalled at
+        # 1e-7 for 30 iterations at rtol 1e-8, where the compiled solvers converge in 3)
+        variational = True
 
         def augmented(psi, z, mode):
             x = z[:n]
@@ -173,17 +188,21 @@ class Shooting(AbstractPeriodicSolver):
                 if beyond is not None:
                     raise InputError(model.switch_message(beyond, 0.0))
                 iteration += 1
-                if hybrid:
+                if variational:
+                    z0 = np.concatenate([x, np.eye(n).ravel()])
+                    result = self.integrate_period(model, augmented, z0, atol_augmented, method, jac=augmented_jac,
+                                                   mode0=mode.copy())
+                    x_end = result.z_end[:n]
+                    monodromy = result.z_end[n:].reshape(n, n)
+                    variational = not (hybrid and _changes_mode(result, mode))
+                    if not variational:  # its periods change mode: differences from here on
+                        monodromy, evals = self.monodromy_by_differences(model, x, mode, atol, method, x_end)
+                        nfev += evals
+                else:
                     result = self.integrate_period(model, model.rhs_in_mode, x, atol, method, mode0=mode.copy())
                     x_end = result.z_end[:n]
                     monodromy, evals = self.monodromy_by_differences(model, x, mode, atol, method, x_end)
                     nfev += evals
-                else:
-                    z0 = np.concatenate([x, np.eye(n).ravel()])
-                    result = self.integrate_period(model, augmented, z0, atol, method, jac=augmented_jac,
-                                                   mode0=mode.copy())
-                    x_end = result.z_end[:n]
-                    monodromy = result.z_end[n:].reshape(n, n)
                 nfev += result.nfev
                 njev += result.njev
                 invariants = model.invariants(0.0, x, mode)
@@ -201,7 +220,7 @@ class Shooting(AbstractPeriodicSolver):
                 if residual <= self.tolerance:
                     break
                 # differences of the period map give a held state's row to rounding only
-                held = held_states(monodromy, scale, 1e-6 if hybrid else 1e-12)
+                held = held_states(monodromy, scale, 1e-12 if variational else 1e-6)
                 if hybrid:
                     held |= held_by_mode(model, 0.0, x, mode)
                 step = newton_step(monodromy, g, invariants, gradient, scale, model.invariant_scale(), held)
