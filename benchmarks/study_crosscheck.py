@@ -37,7 +37,9 @@ charge found from the damper's orbit on the guessed motion, not the blade's (the
 fluid on the orbit and Newton stalled), and Radau's step after an event growing from a landing
 of 2e-15 rad (a rate limit left and entered again at once); seed 73 at 1e-6: a ringing poppet's
 seating stepped over where the parabola of its switch over a step stayed above the seat while
-the step's cubic went below it (peaks 4e-4 to 1.1e-2 off). Left as they are: a poppet whose lift
+the step's cubic went below it (peaks 4e-4 to 1.1e-2 off); seed 79 against shooting at 1e-8:
+SciPy's shooting taking every damper's monodromy from differences of the period map (a blade
+near 10 kPa stalled; two orbits came out 1.4e-6 and 1.9e-6 off at the peak). Left as they are: a poppet whose lift
 only touches its seat (a graze 100 times the lift's tolerance deep) seats or not depending on the
 global error before it; DOP853 at rtol 1e-6 misses such touches (seed 71: peaks 9.3e-4 and
 1.3e-3 off), from 1e-7 it is within 3e-7.
