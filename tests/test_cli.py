@@ -18,6 +18,22 @@ def test_solve_default_case_prints_a_summary(capsys):
     code, out, err = run(capsys, "solve")
     assert code == 0 and err == ""
     assert "peak force" in out and "work per cycle" in out and "converged" in out
+    assert "in 1 Newton iterations" not in out
+
+
+def test_solve_prints_no_phase_for_a_harmonic_below_the_solve_s_accuracy(capsys):
+    """Table 2's loop is antisymmetric: its even harmonics are the integrator's noise (about
+    1e-11 N against a 16 kN peak), and a phase printed for them would be noise too."""
+    code, out, _ = run(capsys, "solve")
+    data = json.loads(run(capsys, "solve", "--json")[1])
+    rows = {int(line.split()[0]): line.split() for line in out.splitlines()[7:16]}
+    for h in data["harmonics"]:
+        phase = rows[h["order"]][-1]
+        if h["amplitude"] < 1e-6 * data["peak_force"]:
+            assert phase == "-"
+        else:
+            assert float(phase) == pytest.approx(h["phase_deg"], abs=1e-3)
+    assert sum(row[-1] == "-" for row in rows.values()) == 5  # orders 0, 2, 4, 6, 8
 
 
 def test_solve_json_has_the_documented_keys(capsys):

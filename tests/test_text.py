@@ -1,6 +1,6 @@
 import pytest
 
-from semidamp.text import number, quantities, quantity
+from semidamp.text import counted, number, quantities, quantity
 
 
 @pytest.mark.parametrize(
@@ -16,3 +16,8 @@ def test_one_format_and_four_significant_digits(value, text):
 def test_quantities_share_the_format():
     assert quantities([15924.3, 13804.0, 7594.27], "N") == "15920 N, 13800 N, 7594 N"
     assert quantity(435.995, "J") == "436.0 J" and quantity(2.0) == "2.000"
+
+
+def test_a_count_of_one_is_singular():
+    assert counted(1, "Newton iteration") == "1 Newton iteration"
+    assert counted(0, "period") == "0 periods" and counted(3, "period") == "3 periods"

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
 import tempfile
@@ -211,8 +212,13 @@ def format_summary(result) -> str:
         f"energy identity    relative residual {s.energy['relative_residual']:.1e}",
         "harmonics          order   amplitude [N]   phase [deg]",
     ]
+    # a harmonic below the solve's own accuracy (the even ones of a symmetric loop) has no
+    # phase to speak of: its digits are the integrator's noise (the JSON and CSV keep them)
+    rtol = r.rtol if r.rtol is not None and math.isfinite(r.rtol) else 0.0
+    resolved = max(rtol, 1e-12) * abs(s.peak_force)
     for h in s.harmonics.to_list():
-        lines.append(f"                   {h['order']:5d}   {h['amplitude']:13.6g}   {h['phase_deg']:11.3f}")
+        phase = f"{h['phase_deg']:11.3f}" if h["amplitude"] > resolved else f"{'-':>11}"
+        lines.append(f"                   {h['order']:5d}   {h['amplitude']:13.6g}   {phase}")
     integrator = (r.integrator or "-").replace(" (compiled)", "")
     lines.append(f"solver             {r.method} ({integrator}): {r.message}; {r.nfev} evaluations")
     return "\n".join(lines)

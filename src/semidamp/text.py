@@ -44,3 +44,9 @@ def quantity(value: float, unit: str = "", digits: int = DIGITS) -> str:
 def quantities(values, unit: str = "", digits: int = DIGITS) -> str:
     """Several quantities in one format, comma separated: ``15920 N, 13800 N, 7594 N``."""
     return ", ".join(quantity(v, unit, digits) for v in values)
+
+
+def counted(count: int, noun: str) -> str:
+    """``count`` and ``noun``, plural unless the count is one: ``1 Newton iteration``,
+    ``3 Newton iterations``."""
+    return f"{count} {noun}" if count == 1 else f"{count} {noun}s"

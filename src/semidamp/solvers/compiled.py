@@ -19,6 +19,7 @@ from semidamp.solution import PeriodicSolution, SolverReport, floquet_multiplier
 from semidamp.solvers import integrator as it
 from semidamp.solvers import periodic as pr
 from semidamp.solvers.base import AbstractPeriodicSolver
+from semidamp.text import counted
 
 TWO_PI = 2.0 * math.pi
 
@@ -99,7 +100,8 @@ def settings(solver, system, orders: int) -> tuple[np.ndarray, ...]:
 
 def converged_message(iterations: int, residual: float) -> str:
     """A converged compiled solve's report message."""
-    return f"converged in {iterations} Newton iterations: periodicity residual {residual:.2e} of the state scale"
+    return (f"converged in {counted(iterations, 'Newton iteration')}: periodicity residual {residual:.2e} of the "
+            "state scale")
 
 
 def quadrature_size(system, orders: int) -> int:
@@ -167,7 +169,8 @@ class CompiledShooting(AbstractPeriodicSolver):
             kind = "invalid-input"
         elif status == it.STALLED:
             message = (f"not converged: the periodicity residual stalls at {outcome.residual:.2e} after "
-                       f"{outcome.iterations} Newton iterations, above solver.tolerance = {self.tolerance:.1e}: "
+                       f"{counted(outcome.iterations, 'Newton iteration')}, above solver.tolerance = "
+                       f"{self.tolerance:.1e}: "
                        f"that is the integrator's own noise at solver.rtol = {self.rtol:.1e} (a solution with "
                        f"many events amplifies it). Tighten solver.rtol to {self.tolerance / 10:.0e} or loosen "
                        "solver.tolerance.")
@@ -181,7 +184,7 @@ class CompiledShooting(AbstractPeriodicSolver):
                             "wide for these chambers leaves almost no damping force (check valve.width, "
                             "valve.opening, valve.diameter against damper.chamber_volume).")
         else:
-            message = (f"not converged after {outcome.iterations} Newton iterations: periodicity residual "
+            message = (f"not converged after {counted(outcome.iterations, 'Newton iteration')}: periodicity residual "
                        f"{outcome.residual:.2e} > solver.tolerance = {self.tolerance:.1e}. Raise "
                        f"solver.max_iterations (now {self.max_iterations}) or loosen solver.tolerance.")
         monodromy = outcome.monodromy if np.isfinite(outcome.monodromy).all() else None

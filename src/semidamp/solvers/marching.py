@@ -15,6 +15,7 @@ from semidamp.errors import ConvergenceError, InputError
 from semidamp.models.base import AbstractModel
 from semidamp.solution import PeriodicSolution, SolverReport, floquet_multipliers
 from semidamp.solvers.base import AbstractPeriodicSolver
+from semidamp.text import counted
 
 
 @dataclass(frozen=True)
@@ -83,9 +84,9 @@ class TimeMarching(AbstractPeriodicSolver):
             return PeriodicSolution(model, None, report)
         converged = change <= self.tolerance
         message = (
-            f"periodic after {period} periods: cycle-to-cycle change {change:.2e} of the state scale"
+            f"periodic after {counted(period, 'period')}: cycle-to-cycle change {change:.2e} of the state scale"
             if converged
-            else f"not periodic after {period} periods: cycle-to-cycle change {change:.2e} > "
+            else f"not periodic after {counted(period, 'period')}: cycle-to-cycle change {change:.2e} > "
             f"solver.tolerance = {self.tolerance:.1e}. Raise solver.max_periods."
         )
         report = SolverReport(self.name, converged, period, change, self.tolerance, nfev, period,

@@ -20,6 +20,7 @@ from semidamp.models.base import AbstractModel
 from semidamp.models.kernels import EVENT, FAIL
 from semidamp.solution import PeriodicSolution, SolverReport, floquet_multipliers
 from semidamp.solvers.base import AbstractPeriodicSolver
+from semidamp.text import counted
 
 
 def held_states(monodromy: np.ndarray, scale: np.ndarray, tol: float) -> np.ndarray:
@@ -238,9 +239,10 @@ class Shooting(AbstractPeriodicSolver):
             return PeriodicSolution(model, None, report)
         converged = residual <= self.tolerance
         message = (
-            f"converged in {iteration} Newton iterations: periodicity residual {residual:.2e} of the state scale"
+            f"converged in {counted(iteration, 'Newton iteration')}: periodicity residual {residual:.2e} of the "
+            "state scale"
             if converged
-            else f"not converged after {iteration} Newton iterations: periodicity residual "
+            else f"not converged after {counted(iteration, 'Newton iteration')}: periodicity residual "
             f"{residual:.2e} > solver.tolerance = {self.tolerance:.1e}. Raise solver.max_iterations, loosen "
             "solver.tolerance or use the marching solver."
         )
