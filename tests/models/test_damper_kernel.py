@@ -105,7 +105,11 @@ def test_the_modulus_slope_is_the_derivative_of_the_modulus(alpha, n):
     import numba as nb
 
     modulus = nb.njit(lambda p, a, k: cp.bulk_modulus(p, 1.5e9, a, k, 101325.0))
-    slope = nb.njit(lambda p, a, k: cp.bulk_modulus_slope(p, 1.5e9, a, k, 101325.0))
+    @nb.njit
+    def slope(p, a, k):
+        liquid, gas = cp.fluid_terms(p, 1.5e9, a, k, 101325.0)
+        return cp.modulus_slope_of(p, liquid, gas, 1.5e9, k)
+
     for pressure in (2e5, 1e6, 5e6, 3e7):
         h = 1e-5 * pressure
         numeric = (modulus(pressure + h, alpha, n) - modulus(pressure - h, alpha, n)) / (2 * h)

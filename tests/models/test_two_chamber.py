@@ -87,6 +87,47 @@ def test_the_modulus_of_oil_with_air():
         assert modulus == pytest.approx(bulk(p, 1.2), rel=1e-6)
 
 
+@nb.njit
+def _fluid_from_shared_terms(pa, pb, alpha, n):
+    e_l, p_atm = 1.5e9, 101325.0
+    liquid_a, gas_a = cp.fluid_terms(pa, e_l, alpha, n, p_atm)
+    liquid_b, gas_b = cp.fluid_terms(pb, e_l, alpha, n, p_atm)
+    return (cp.volume_of(liquid_a, gas_a, alpha), cp.modulus_of(pa, liquid_a, gas_a, e_l, n),
+            cp.modulus_slope_of(pa, liquid_a, gas_a, e_l, n),
+            cp.potential_difference(pa, pb, liquid_a, liquid_b, e_l, alpha, n, p_atm))
+
+
+@nb.njit
+def _modulus_slope_by_differences(pa, e_l, alpha, n, p_atm):
+    h = 1e-4 * pa
+    return (cp.bulk_modulus(pa + h, e_l, alpha, n, p_atm) - cp.bulk_modulus(pa - h, e_l, alpha, n, p_atm)) / (2 * h)
+
+
+@nb.njit
+def _fluid_from_each_law(pa, pb, alpha, n):
+    e_l, p_atm, reference = 1.5e9, 101325.0, 3e6
+    return (cp.specific_volume(pa, e_l, alpha, n, p_atm), cp.bulk_modulus(pa, e_l, alpha, n, p_atm),
+            _modulus_slope_by_differences(pa, e_l, alpha, n, p_atm),
+            cp.flow_potential(pa, reference, e_l, alpha, n, p_atm)
+            - cp.flow_potential(pb, reference, e_l, alpha, n, p_atm))
+
+
+@pytest.mark.parametrize("n", [1.0, 1.2, 1.4])
+@pytest.mark.parametrize("alpha", [0.0, 0.005, 0.05])
+def test_the_kernels_shared_fluid_terms_are_the_laws_one_by_one(alpha, n):
+    """The two-chamber kernel takes the specific volume, the modulus, its slope and the
+    potential difference across a restrictor from one exp and one power a chamber; each is
+    the law written alone (the slope the modulus's central difference, the potential
+    without its reference, which cancels)."""
+    for pa, pb in ((2e4, 3e5), (1e6, 4e6), (2e7, 1e5), (3e6, 3e6)):
+        shared = _fluid_from_shared_terms(pa, pb, alpha, n)
+        alone = _fluid_from_each_law(pa, pb, alpha, n)
+        assert shared[0] == pytest.approx(alone[0], rel=1e-14) and shared[1] == pytest.approx(alone[1], rel=1e-14)
+        assert shared[2] == pytest.approx(alone[2], rel=1e-6, abs=1e-9)  # (against central differences)
+        scale = max(pa, pb)  # H(pa) - H(pb) ~ pa - pb: its reference's rounding is of the pressures' size
+        assert shared[3] == pytest.approx(alone[3], rel=1e-12, abs=1e-14 * scale)
+
+
 def test_a_laminar_restrictor_with_two_chambers_is_a_maxwell_element():
     """dp = D1 Q between chambers of constant modulus: spring k = E A^2 (1/V1 + 1/V2), dashpot
     c = D1 A^2 in series; W_PC = pi K'' Y^2, K'' = k^2 omega c / (k^2 + omega^2 c^2), to O(dp/E)."""

@@ -359,13 +359,61 @@ def network_flow(dp, scale, p, o, skip_relief):
 
 # ----------------------------------------------------------------------------- the fluid with air
 @nb.njit(**INNER)
+def gas_volume(P, alpha, n, p_atm):
+    """alpha (p_atm/P)^(1/n): the gas's volume at P per the liquid's at p_atm (a division
+    only, without a call to pow, for the isothermal n = 1, the default)."""
+    if alpha == 0.0:
+        return 0.0
+    ratio = p_atm / P
+    return alpha * (ratio if n == 1.0 else ratio ** (1.0 / n))
+
+
+@nb.njit(**INNER)
+def fluid_terms(P, e_l, alpha, n, p_atm):
+    """(liquid, gas): exp(-(P - p_atm)/E_l) and :func:`gas_volume`, the volumes at P of the
+    liquid and the gas per the liquid's at p_atm. The specific volume, the modulus and the
+    potential all follow from them (:func:`volume_of`, :func:`modulus_of`,
+    :func:`potential_difference`): one exp and at most one pow a chamber, where each of
+    those functions alone took its own (the two-chamber right-hand side and signals took
+    twelve calls of exp and pow, and half their time)."""
+    return math.exp(-(P - p_atm) / e_l), gas_volume(P, alpha, n, p_atm)
+
+
+@nb.njit(**INNER)
+def volume_of(liquid, gas, alpha):
+    """The specific volume (:func:`specific_volume`) from :func:`fluid_terms`."""
+    return (liquid + gas) / (1.0 + alpha)
+
+
+@nb.njit(**INNER)
+def modulus_of(P, liquid, gas, e_l, n):
+    """The modulus (:func:`bulk_modulus`) from :func:`fluid_terms`: r = gas / liquid."""
+    if gas == 0.0:
+        return e_l
+    r = gas / liquid
+    return e_l * (1.0 + r) / (1.0 + r * e_l / (n * P))
+
+
+@nb.njit(**INNER)
+def potential_difference(Pa, Pb, liquid_a, liquid_b, e_l, alpha, n, p_atm):
+    """H(Pa) - H(Pb) of :func:`flow_potential` (whose reference cancels), from the liquid
+    terms of :func:`fluid_terms` at Pa and Pb."""
+    h = e_l * (liquid_b - liquid_a)
+    if alpha > 0.0:
+        a = 1.0 - 1.0 / n
+        if a == 0.0:
+            h += alpha * p_atm * math.log(Pa / Pb)
+        else:
+            h += alpha * p_atm ** (1.0 / n) * Pb**a * math.expm1(a * math.log(Pa / Pb)) / a
+    return h / (1.0 + alpha)
+
+
+@nb.njit(**INNER)
 def specific_volume(P, e_l, alpha, n, p_atm):
     """v(P) = [exp(-(P - p_atm)/E_l) + alpha (p_atm/P)^(1/n)] / (1 + alpha), the volume of
     the oil-air mixture per its volume at p_atm (liquid of modulus E_l, gas polytropic)."""
-    v = math.exp(-(P - p_atm) / e_l)
-    if alpha > 0.0:
-        v += alpha * (p_atm / P) ** (1.0 / n)
-    return v / (1.0 + alpha)
+    liquid, gas = fluid_terms(P, e_l, alpha, n, p_atm)
+    return volume_of(liquid, gas, alpha)
 
 
 @nb.njit(**INNER)
@@ -374,16 +422,16 @@ def bulk_modulus(P, e_l, alpha, n, p_atm):
     volume ratio at P: alpha (p_atm/P)^(1/n) exp((P - p_atm)/E_l)."""
     if alpha == 0.0:
         return e_l
-    r = alpha * (p_atm / P) ** (1.0 / n) * math.exp((P - p_atm) / e_l)
-    return e_l * (1.0 + r) / (1.0 + r * e_l / (n * P))
+    liquid, gas = fluid_terms(P, e_l, alpha, n, p_atm)
+    return modulus_of(P, liquid, gas, e_l, n)
 
 
 @nb.njit(**INNER)
-def bulk_modulus_slope(P, e_l, alpha, n, p_atm):
-    """dE/dP of :func:`bulk_modulus` (0 without air)."""
-    if alpha == 0.0:
+def modulus_slope_of(P, liquid, gas, e_l, n):
+    """dE/dP of :func:`bulk_modulus` (0 without air) from :func:`fluid_terms`."""
+    if gas == 0.0:
         return 0.0
-    r = alpha * (p_atm / P) ** (1.0 / n) * math.exp((P - p_atm) / e_l)
+    r = gas / liquid
     dr = r * (1.0 / e_l - 1.0 / (n * P))
     num = e_l * (1.0 + r)
     den = 1.0 + r * e_l / (n * P)

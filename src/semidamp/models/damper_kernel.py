@@ -230,8 +230,10 @@ def derivatives(psi, c, s, x, mode, p, y, rate, command, dp, q_total, f):
     else:
         p1, p2 = x[0], x[1]
         e_l, alpha, n, p_atm = p[H_EL], p[H_ALPHA], p[H_N], p[H_PATM]
-        va = cp.specific_volume(p1, e_l, alpha, n, p_atm)
-        vb = cp.specific_volume(p2, e_l, alpha, n, p_atm)
+        liquid_a, gas_a = cp.fluid_terms(p1, e_l, alpha, n, p_atm)
+        liquid_b, gas_b = cp.fluid_terms(p2, e_l, alpha, n, p_atm)
+        va = cp.volume_of(liquid_a, gas_a, alpha)
+        vb = cp.volume_of(liquid_b, gas_b, alpha)
         v_up = va if dp >= 0.0 else vb
         # mdot_i / rho(p_i) = Q rho(P_up) / rho(p_i) = Q v(p_i) / v(P_up)
         in1 = -q_total * va / v_up
@@ -240,8 +242,8 @@ def derivatives(psi, c, s, x, mode, p, y, rate, command, dp, q_total, f):
             vc = p[H_V_UP]
             in1 += _check_flow(p1, p) * va / vc
             in2 += _check_flow(p2, p) * vb / vc
-        f[0] = cp.bulk_modulus(p1, e_l, alpha, n, p_atm) / v1 * (in1 * inv_omega + area * rate)
-        f[1] = cp.bulk_modulus(p2, e_l, alpha, n, p_atm) / v2 * (in2 * inv_omega - area * rate)
+        f[0] = cp.modulus_of(p1, liquid_a, gas_a, e_l, n) / v1 * (in1 * inv_omega + area * rate)
+        f[1] = cp.modulus_of(p2, liquid_b, gas_b, e_l, n) / v2 * (in2 * inv_omega - area * rate)
     _actuator_rhs(psi, c, s, x, mode, p, command, f)
     _poppet_rhs(dp, x, mode, p, f)
 
@@ -320,12 +322,14 @@ def core_jacobian(psi, c, s, x, mode, p, y, rate, J):
     else:
         p1, p2 = x[0], x[1]
         e_l, alpha, n_pol, p_atm = p[H_EL], p[H_ALPHA], p[H_N], p[H_PATM]
-        va = cp.specific_volume(p1, e_l, alpha, n_pol, p_atm)
-        vb = cp.specific_volume(p2, e_l, alpha, n_pol, p_atm)
-        e1 = cp.bulk_modulus(p1, e_l, alpha, n_pol, p_atm)
-        e2 = cp.bulk_modulus(p2, e_l, alpha, n_pol, p_atm)
-        de1 = cp.bulk_modulus_slope(p1, e_l, alpha, n_pol, p_atm)
-        de2 = cp.bulk_modulus_slope(p2, e_l, alpha, n_pol, p_atm)
+        liquid_a, gas_a = cp.fluid_terms(p1, e_l, alpha, n_pol, p_atm)
+        liquid_b, gas_b = cp.fluid_terms(p2, e_l, alpha, n_pol, p_atm)
+        va = cp.volume_of(liquid_a, gas_a, alpha)
+        vb = cp.volume_of(liquid_b, gas_b, alpha)
+        e1 = cp.modulus_of(p1, liquid_a, gas_a, e_l, n_pol)
+        e2 = cp.modulus_of(p2, liquid_b, gas_b, e_l, n_pol)
+        de1 = cp.modulus_slope_of(p1, liquid_a, gas_a, e_l, n_pol)
+        de2 = cp.modulus_slope_of(p2, liquid_b, gas_b, e_l, n_pol)
         dva, dvb = -va / e1, -vb / e2  # dv/dP = -v/E, the definition of E
         upstream_1 = dp >= 0.0
         v_up = va if upstream_1 else vb
@@ -446,11 +450,13 @@ def signal_values(x, mode, p, y, rate, command, actual, dp, q_main, q_static, q_
     out[S_W_WORK] = force * rate
     out[S_W_FRICTION] = fr * rate
     if two:
-        e_l, alpha, n, p_atm, p0 = p[H_EL], p[H_ALPHA], p[H_N], p[H_PATM], p[H_P0]
-        va = cp.specific_volume(p1, e_l, alpha, n, p_atm)
-        vb = cp.specific_volume(p2, e_l, alpha, n, p_atm)
+        e_l, alpha, n, p_atm = p[H_EL], p[H_ALPHA], p[H_N], p[H_PATM]
+        liquid_a, gas_a = cp.fluid_terms(p1, e_l, alpha, n, p_atm)
+        liquid_b, gas_b = cp.fluid_terms(p2, e_l, alpha, n, p_atm)
+        va = cp.volume_of(liquid_a, gas_a, alpha)
+        vb = cp.volume_of(liquid_b, gas_b, alpha)
         v_up = va if dp >= 0.0 else vb
-        drop = cp.flow_potential(p1, p0, e_l, alpha, n, p_atm) - cp.flow_potential(p2, p0, e_l, alpha, n, p_atm)
+        drop = cp.potential_difference(p1, p2, liquid_a, liquid_b, e_l, alpha, n, p_atm)
         # a restrictor dissipates mdot (H(p1) - H(p2)) / rho_atm = Q / v(P_up) (H(p1) - H(p2))
         k = drop / v_up * inv_omega
         out[S_W_VALVE] = q_main * k
@@ -458,10 +464,12 @@ def signal_values(x, mode, p, y, rate, command, actual, dp, q_main, q_static, q_
         out[S_W_LEAK] = q_leak * k
         check = 0.0
         if p[H_CV_P] >= 0.0:
-            hc = cp.flow_potential(p[H_CV_P], p0, e_l, alpha, n, p_atm)
+            pc = p[H_CV_P]
+            liquid_c = math.exp(-(pc - p_atm) / e_l)
             vc = p[H_V_UP]
-            check = (_check_flow(p1, p) * (hc - cp.flow_potential(p1, p0, e_l, alpha, n, p_atm))
-                     + _check_flow(p2, p) * (hc - cp.flow_potential(p2, p0, e_l, alpha, n, p_atm))) / vc
+            check = (_check_flow(p1, p) * cp.potential_difference(pc, p1, liquid_c, liquid_a, e_l, alpha, n, p_atm)
+                     + _check_flow(p2, p) * cp.potential_difference(pc, p2, liquid_c, liquid_b, e_l, alpha, n,
+                                                                     p_atm)) / vc
         out[S_W_CHECK] = check * inv_omega
         out[S_W_STORED] = 0.0
         out[S_MASS] = p[H_RHO] * (v1 / va + v2 / vb)
