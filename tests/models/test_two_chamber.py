@@ -104,12 +104,10 @@ def _modulus_slope_by_differences(pa, e_l, alpha, n, p_atm):
 
 
 @nb.njit
-def _fluid_from_each_law(pa, pb, alpha, n):
-    e_l, p_atm, reference = 1.5e9, 101325.0, 3e6
+def _fluid_from_each_law(pa, alpha, n):
+    e_l, p_atm = 1.5e9, 101325.0
     return (cp.specific_volume(pa, e_l, alpha, n, p_atm), cp.bulk_modulus(pa, e_l, alpha, n, p_atm),
-            _modulus_slope_by_differences(pa, e_l, alpha, n, p_atm),
-            cp.flow_potential(pa, reference, e_l, alpha, n, p_atm)
-            - cp.flow_potential(pb, reference, e_l, alpha, n, p_atm))
+            _modulus_slope_by_differences(pa, e_l, alpha, n, p_atm))
 
 
 @pytest.mark.parametrize("n", [1.0, 1.2, 1.4])
@@ -117,15 +115,18 @@ def _fluid_from_each_law(pa, pb, alpha, n):
 def test_the_kernels_shared_fluid_terms_are_the_laws_one_by_one(alpha, n):
     """The two-chamber kernel takes the specific volume, the modulus, its slope and the
     potential difference across a restrictor from one exp and one power a chamber; each is
-    the law written alone (the slope the modulus's central difference, the potential
-    without its reference, which cancels)."""
+    the law written alone: the slope the modulus's central difference, the potential
+    difference the integral of the specific volume, H(pa) - H(pb) = int_pb^pa v dP."""
+    from scipy.integrate import quad
+
+    volume = nb.njit(lambda pressure: cp.specific_volume(pressure, 1.5e9, alpha, n, 101325.0))
     for pa, pb in ((2e4, 3e5), (1e6, 4e6), (2e7, 1e5), (3e6, 3e6)):
         shared = _fluid_from_shared_terms(pa, pb, alpha, n)
-        alone = _fluid_from_each_law(pa, pb, alpha, n)
+        alone = _fluid_from_each_law(pa, alpha, n)
         assert shared[0] == pytest.approx(alone[0], rel=1e-14) and shared[1] == pytest.approx(alone[1], rel=1e-14)
-        assert shared[2] == pytest.approx(alone[2], rel=1e-6, abs=1e-9)  # (against central differences)
-        scale = max(pa, pb)  # H(pa) - H(pb) ~ pa - pb: its reference's rounding is of the pressures' size
-        assert shared[3] == pytest.approx(alone[3], rel=1e-12, abs=1e-14 * scale)
+        assert shared[2] == pytest.approx(alone[2], rel=1e-6, abs=1e-9)
+        integral, _ = quad(volume, pb, pa, epsabs=0.0, epsrel=1e-13, limit=200)
+        assert shared[3] == pytest.approx(integral, rel=1e-10, abs=1e-9)
 
 
 def test_a_laminar_restrictor_with_two_chambers_is_a_maxwell_element():

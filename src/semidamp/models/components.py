@@ -404,6 +404,7 @@ def potential_difference(Pa, Pb, liquid_a, liquid_b, e_l, alpha, n, p_atm):
         if a == 0.0:
             h += alpha * p_atm * math.log(Pa / Pb)
         else:
+            # alpha p_atm^(1/n) (Pa^a - Pb^a) / a, written without cancellation for a -> 0
             h += alpha * p_atm ** (1.0 / n) * Pb**a * math.expm1(a * math.log(Pa / Pb)) / a
     return h / (1.0 + alpha)
 
@@ -444,15 +445,8 @@ def flow_potential(P, P_ref, e_l, alpha, n, p_atm):
     """H(P) = int_{P_ref}^{P} v dP' (Pa, per unit volume at p_atm): the potential whose
     difference across a restrictor, times the mass flow over the density at p_atm, is the
     power it dissipates (for a liquid of constant modulus, H(p1) - H(p2) ~ p1 - p2)."""
-    h = e_l * (math.exp(-(P_ref - p_atm) / e_l) - math.exp(-(P - p_atm) / e_l))
-    if alpha > 0.0:
-        a = 1.0 - 1.0 / n
-        if a == 0.0:
-            h += alpha * p_atm * math.log(P / P_ref)
-        else:
-            # alpha p_atm^(1/n) (P^a - P_ref^a) / a, written without cancellation for a -> 0
-            h += alpha * p_atm ** (1.0 / n) * P_ref**a * math.expm1(a * math.log(P / P_ref)) / a
-    return h / (1.0 + alpha)
+    return potential_difference(P, P_ref, math.exp(-(P - p_atm) / e_l), math.exp(-(P_ref - p_atm) / e_l), e_l,
+                                alpha, n, p_atm)
 
 
 # ----------------------------------------------------------------------------- friction
