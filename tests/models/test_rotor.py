@@ -285,6 +285,48 @@ def test_the_rotor_s_fused_kernel_is_its_rhs_and_signals(extra):
         assert_fused_kernel_matches(rk, system, float(psi), x, np.asarray(system.initial_mode).copy())
 
 
+@pytest.mark.parametrize("extra", [{}, {"friction": {"coulomb": 300.0, "viscous": 800.0}},
+                                   {"damper": {"model": "two-chamber"}, "fluid": {"air_fraction": 0.01},
+                                    "friction": {"coulomb": 300.0, "viscous": 800.0}},
+                                   {"damper": {"model": "two-chamber"}, "actuator": {"kind": "second-order",
+                                                                                      "natural_frequency": 40.0}}],
+                         ids=["single-state", "friction", "two chambers, air, friction", "two chambers, actuator"])
+def test_the_rotor_s_jacobian_is_the_derivative_of_its_rhs(extra):
+    """The blade-and-damper Jacobian against central differences of its right-hand side, in
+    the states' scales (the damper's columns through the piston's motion and the friction's
+    slope included)."""
+    import math
+
+    from semidamp.models import rotor_kernel as rk
+
+    system = sd.load_case({"rotor": {}} | extra).model().compiled()
+    n, scale, p = system.n_states, np.asarray(system.state_scale), system.params
+    rng = np.random.default_rng(5)
+    worst = 0.0
+    for psi in np.linspace(0.1, 6.2, 7):
+        c, s = math.cos(psi), math.sin(psi)
+        x = np.asarray(system.initial_state) + 0.2 * scale * rng.standard_normal(n)
+        if abs(x[0] - x[1] if system.state_names[1] == "pressure_2" else x[0]) < 1e4:
+            continue  # next to the sqrt corner the differences are off by about (h / dp)^2
+        mode = np.asarray(system.initial_mode).copy()
+        analytic = np.zeros((n, n))
+        rk.jacobian(psi, c, s, x, mode, p, analytic)
+        numeric = np.zeros((n, n))
+        up, down = np.zeros(n), np.zeros(n)
+        for j in range(n):
+            h = 1e-6 * scale[j]
+            shifted = x.copy()
+            shifted[j] += h
+            rk.rhs(psi, c, s, shifted, mode, p, up)
+            shifted[j] -= 2 * h
+            rk.rhs(psi, c, s, shifted, mode, p, down)
+            numeric[:, j] = (up - down) / (2 * h)
+        a = analytic * scale[None, :] / scale[:, None]
+        b = numeric * scale[None, :] / scale[:, None]
+        worst = max(worst, float(np.max(np.abs(a - b)) / np.max(np.abs(b))))
+    assert worst < 1e-6
+
+
 @pytest.mark.parametrize("extra", [{"damper": {"model": "two-chamber", "charge_pressure": 1e6}},
                                    {"damper": {"model": "two-chamber", "charge_pressure": 2e6},
                                     "fluid": {"air_fraction": 0.005}}], ids=["liquid", "air"])

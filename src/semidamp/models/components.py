@@ -457,3 +457,13 @@ def friction(v, coulomb, viscous, v_s):
     if coulomb != 0.0:
         f += coulomb * math.tanh(v / v_s)
     return f
+
+
+@nb.njit(**INNER)
+def friction_slope(v, coulomb, viscous, v_s):
+    """dF/dv of :func:`friction` (N s/m)."""
+    slope = viscous
+    if coulomb != 0.0:
+        th = math.tanh(v / v_s)
+        slope += coulomb * (1.0 - th * th) / v_s
+    return slope

@@ -392,6 +392,33 @@ def core_jacobian(psi, c, s, x, mode, p, y, rate, J):
 
 
 @nb.njit(**INNER)
+def motion_columns(x, p, y, f, J, column, gain):
+    """J[r, column] = gain d f_r/dy and J[r, column + 1] = gain d f_r/d(dy/dpsi), for the
+    chamber states r, from their rates ``f`` (:func:`core_rhs`) at the piston motion y, dy/dpsi:
+    the columns of a model that moves the piston itself (the blade: y = d_a zeta, gain d_a).
+    The flows do not depend on the motion, the volumes do: single-state
+    f = C(y) (A_P dy/dpsi - Q/Omega) with C = B0 (1/V1 + 1/V2); two-chamber
+    f_i = E(p_i)/V_i (inflow_i/Omega -+ A_P dy/dpsi). The actuator and the poppets do not
+    depend on the motion."""
+    area = p[H_AREA]
+    v1 = p[H_V01] - area * y
+    v2 = p[H_V02] + area * y
+    if int(p[H_MODEL]) == SINGLE_STATE:
+        capacity = (v1 + v2) / (v1 * v2) / p[H_BETA]
+        slope = area * (1.0 / (v1 * v1) - 1.0 / (v2 * v2)) / p[H_BETA]  # dC/dy
+        J[0, column] = gain * slope * f[0] / capacity
+        J[0, column + 1] = gain * capacity * area
+        return
+    e_l, alpha, n, p_atm = p[H_EL], p[H_ALPHA], p[H_N], p[H_PATM]
+    liquid_a, gas_a = cp.fluid_terms(x[0], e_l, alpha, n, p_atm)
+    liquid_b, gas_b = cp.fluid_terms(x[1], e_l, alpha, n, p_atm)
+    J[0, column] = gain * f[0] * area / v1
+    J[1, column] = -gain * f[1] * area / v2
+    J[0, column + 1] = gain * cp.modulus_of(x[0], liquid_a, gas_a, e_l, n) / v1 * area
+    J[1, column + 1] = -gain * cp.modulus_of(x[1], liquid_b, gas_b, e_l, n) / v2 * area
+
+
+@nb.njit(**INNER)
 def core_signals(psi, c, s, x, mode, p, y, rate, out):
     """The named signals (SIGNAL_NAMES) for the piston motion y, dy/dpsi."""
     command, actual, dp, q_main, q_static, q_leak, q_pop = operating_point(psi, c, s, x, p)

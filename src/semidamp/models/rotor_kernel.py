@@ -93,30 +93,21 @@ def rhs(psi, c, s, x, mode, p, f):
 
 @jacobian_kernel
 def jacobian(psi, c, s, x, mode, p, J):
-    """The damper's block from its analytic Jacobian; its dependence on the piston motion by
-    central differences of its right-hand side (the chambers' rates are linear in dy/dpsi and
-    smooth in y); the blade's rows by hand."""
+    """The damper's block from its analytic Jacobian, its columns through the piston's motion
+    from :func:`~semidamp.models.damper_kernel.motion_columns` (they were central differences
+    of its right-hand side, four calls of it: 1.1 us of a two-chamber blade's 1.3 us
+    Jacobian), the blade's rows by hand."""
     i, y, rate = _motion(x, p)
     o = int(p[H_OFF_ROTOR])
     arm = p[o + R_ARM]
     dk.core_jacobian(psi, c, s, x, mode, p, y, rate, J)
-    # the blade's two rows (still zero) hold the perturbed damper rates meanwhile: a kernel
+    # the blade's first row (still zero) holds the damper's rates meanwhile: a kernel
     # allocates nothing
-    up = J[i]
-    down = J[i + 1]
-    h_y = 1e-7 * (abs(y) + 1e-3)
-    dk.core_rhs(psi, c, s, x, mode, p, y + h_y, rate, up)
-    dk.core_rhs(psi, c, s, x, mode, p, y - h_y, rate, down)
-    for r in range(i):
-        J[r, i] = (up[r] - down[r]) / (2.0 * h_y) * arm
-    h_r = 1e-7 * (abs(rate) + 1e-3)
-    dk.core_rhs(psi, c, s, x, mode, p, y, rate + h_r, up)
-    dk.core_rhs(psi, c, s, x, mode, p, y, rate - h_r, down)
-    for r in range(i):
-        J[r, i + 1] = (up[r] - down[r]) / (2.0 * h_r) * arm
+    rates = J[i]
+    dk.core_rhs(psi, c, s, x, mode, p, y, rate, rates)
+    dk.motion_columns(x, p, y, rates, J, i, arm)
     for r in range(i + 2):
-        up[r] = 0.0
-        down[r] = 0.0
+        rates[r] = 0.0
     omega = p[o + R_OMEGA]
     inertia = p[o + R_INERTIA] * omega * omega
     J[i, i + 1] = 1.0
@@ -125,11 +116,8 @@ def jacobian(psi, c, s, x, mode, p, J):
     if int(p[dk.H_MODEL]) == dk.TWO_CHAMBER:
         J[i + 1, 1] = arm * area / inertia
     J[i + 1, i] = -p[o + R_STIFFNESS] / inertia
-    # friction: dF/d zeta' = dF/dv * d_a Omega, by a central difference of its smooth law
-    v = rate * p[dk.H_OMEGA]
-    h_v = 1e-7 * (abs(v) + 1e-3)
-    slope = (cp.friction(v + h_v, p[dk.H_FR_COUL], p[dk.H_FR_VISC], p[dk.H_FR_VS])
-             - cp.friction(v - h_v, p[dk.H_FR_COUL], p[dk.H_FR_VISC], p[dk.H_FR_VS])) / (2.0 * h_v)
+    # friction: dF/d zeta' = dF/dv * d_a Omega
+    slope = cp.friction_slope(rate * p[dk.H_OMEGA], p[dk.H_FR_COUL], p[dk.H_FR_VISC], p[dk.H_FR_VS])
     J[i + 1, i + 1] = -(p[o + R_DAMPING] * omega + arm * slope * arm * p[dk.H_OMEGA]) / inertia
 
 
