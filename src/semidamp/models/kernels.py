@@ -48,6 +48,7 @@ from numba.experimental.function_type import _get_jit_address, _get_wrapper_addr
 from numba.extending import intrinsic
 
 from semidamp.errors import InputError
+from semidamp.models import compile_cache  # noqa: F401 - stamps the compile cache before anything compiles
 
 
 def _defer_numpy_f2py() -> None:
