@@ -42,7 +42,8 @@ SciPy's shooting taking every damper's monodromy from differences of the period 
 near 10 kPa stalled; two orbits came out 1.4e-6 and 1.9e-6 off at the peak). Left as they are: a poppet whose lift
 only touches its seat (a graze 100 times the lift's tolerance deep) seats or not depending on the
 global error before it; DOP853 at rtol 1e-6 misses such touches (seed 71: peaks 9.3e-4 and
-1.3e-3 off), from 1e-7 it is within 4e-7.
+1.3e-3 off), from 1e-7 it is within 4e-7. Seeds 89 (1e-7) and 97 (1e-6): nothing new (7910 and
+8640 cases agree, none differ, 7 and 7 noise stalls that auto solves).
 """
 
 from __future__ import annotations
