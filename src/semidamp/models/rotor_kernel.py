@@ -95,8 +95,8 @@ def rhs(psi, c, s, x, mode, p, f):
 def jacobian(psi, c, s, x, mode, p, J):
     """The damper's block from its analytic Jacobian, its columns through the piston's motion
     from :func:`~semidamp.models.damper_kernel.motion_columns` (they were central differences
-    of its right-hand side, four calls of it: 1.1 us of a two-chamber blade's 1.3 us
-    Jacobian), the blade's rows by hand."""
+    of its right-hand side, four calls of it: with two chambers 1155 ns a Jacobian against 380
+    now), the blade's rows by hand."""
     i, y, rate = _motion(x, p)
     o = int(p[H_OFF_ROTOR])
     arm = p[o + R_ARM]
