@@ -3,6 +3,7 @@ side, for every part that enters it, and the mixture's dE/dP."""
 
 import math
 
+import numba as nb
 import numpy as np
 import pytest
 
@@ -159,3 +160,20 @@ def test_a_free_poppets_flow_has_no_corner_at_the_seat():
     slope_above = rows[d] - rows[0.0]
     assert np.all(np.abs(slope_above) > 0)
     np.testing.assert_allclose(slope_below, slope_above, rtol=1e-9)
+
+
+def test_the_wrapped_azimuth_is_python_s_remainder_bit_for_bit():
+    """components.wrapped skips the library call on [0, 4 pi); elsewhere it is % itself."""
+    rng = np.random.default_rng(3)
+    two_pi = 2.0 * math.pi
+    angles = np.concatenate([
+        rng.uniform(-3.0 * two_pi, 5.0 * two_pi, 20_000),
+        [0.0, -0.0, two_pi, np.nextafter(two_pi, 0.0), np.nextafter(two_pi, 10.0), 2.0 * two_pi,
+         np.nextafter(2.0 * two_pi, 0.0), -1e-300, 1e-300, 4.0 * two_pi + 1e-9],
+    ])
+    wrapped = nb.njit(lambda angle: cp.wrapped(angle))  # (an inner helper has no Python wrapper)
+    for angle in angles:
+        got, expected = wrapped(float(angle)), float(angle) % two_pi
+        assert got == expected, (angle, got, expected)
+        if 0.0 <= angle < 2.0 * two_pi:  # (outside, % itself may round up to 2 pi: -1e-300 % 2 pi)
+            assert 0.0 <= got < two_pi

@@ -50,6 +50,19 @@ def power(base, exponent):
     return base**exponent
 
 
+@nb.njit(**INNER)
+def wrapped(angle):
+    """angle % TWO_PI, bit for bit, without the library call for the angles a period's
+    integration passes (0 to 4 pi): there the remainder is angle or angle - TWO_PI, both exact
+    (Sterbenz), while Numba's float % calls fmod and fixes its sign (measured: 5.6 % of a
+    single-state solve with the piecewise Table 1 activity)."""
+    if 0.0 <= angle < TWO_PI:
+        return angle
+    if TWO_PI <= angle < 2.0 * TWO_PI:
+        return angle - TWO_PI
+    return angle % TWO_PI
+
+
 # ----------------------------------------------------------------------------- inputs
 @nb.njit(**INNER)
 def excitation(psi, c1, s1, p, o):
@@ -68,7 +81,7 @@ def excitation(psi, c1, s1, p, o):
         return y, rate
     n = int(p[o + 1])
     psi0 = p[o + 2]
-    t = psi0 + ((psi - psi0) % TWO_PI)
+    t = psi0 + wrapped(psi - psi0)
     first = o + 3
     lo, hi = 0, n - 1
     while lo < hi:  # the last break <= t
@@ -97,7 +110,7 @@ def activity(psi, c1, s1, p, o):
         n = int(p[o + 4])
         knots = o + 5
         values = o + 5 + n
-        t = psi % TWO_PI
+        t = wrapped(psi)
         j = 0
         while j < n - 2 and p[knots + j + 1] <= t:
             j += 1
