@@ -178,9 +178,15 @@ def test_check_valves_keep_a_low_charged_damper_from_the_floor():
     # the valves fill the low chamber until its lowest pressure is where they just crack
     assert s.chamber_pressure_min == pytest.approx(0.5e6 - 2e4, rel=1e-8)
     assert s.energy["relative_residual"] < 1e-8
-    assert "Radau" in result.solution.report.integrator  # a chamber held by a check valve is stiff
-    # the orbit a damper charged at p0 reaches: marched (SciPy) from both chambers at p0
+    # the orbit passes nothing through the valves, so their fast relaxation is not the orbit's:
+    # auto integrates it with DOP853 (22 times cheaper than Radau here, the same peak to 2e-13)
+    assert s.energy["check_valves"] == 0.0
+    assert "DOP853" in result.solution.report.integrator
     model = sd.load_case(case).model()
+    # no fast part on the orbit; the SciPy solvers still see the valves' rate, E / V dQ/dp (a
+    # march from p0 fills the chambers through them)
+    assert model.compiled().stiffness == 0.0 and model.stiffness() > 1000.0
+    # the orbit a damper charged at p0 reaches: marched (SciPy) from both chambers at p0
     marched = TimeMarching(rtol=1e-9, tolerance=1e-9, max_periods=400).solve(model, np.array([0.6e6, 0.6e6]))
     assert marched.summary(8).chamber_pressure_min == pytest.approx(s.chamber_pressure_min, rel=1e-6)
     assert marched.summary(8).peak_force == pytest.approx(s.peak_force, rel=1e-6)

@@ -354,11 +354,17 @@ class HydraulicDamper(KernelModel, AbstractDamperModel):
         if self.actuator is not None:
             zeta = self.actuator.damping_ratio if self.actuator.kind == "second-order" else 0.0
             fast = max(fast, self.actuator.omega / omega * overdamping(zeta))
+        # A chamber held by an open check valve relaxes at E / V dQ/dp, usually very fast; but
+        # the periodic orbit passes nothing through them (its lowest pressure is at their
+        # cracking point or above: replenished_charge), so that rate is not the orbit's and the
+        # compiled periodic solvers do not count it (measured with check valves whose rate is
+        # 1021 to 18,641 per rad: DOP853 meets 1e-6 of the peak in 1.0-1.2 ms, Radau in 3.7-3.9).
+        # A marching solver fills the chambers through them from the charge: stiffness() has it.
+        self._check_valve_rate = 0.0
         if self.replenishment is not None:
-            # a chamber held by an open check valve relaxes at E / V dQ/dp: usually very fast
             r = self.replenishment
             slope = r.flow_constant / (2.0 * math.sqrt(r.crack_pressure + r.opening_span))
-            fast = max(fast, fl.bulk_modulus / min(g.chamber_volume, g.chamber_volume_2) * slope / omega)
+            self._check_valve_rate = fl.bulk_modulus / min(g.chamber_volume, g.chamber_volume_2) * slope / omega
         return CompiledSystem(
             kernels=KERNELS if n_inv else NO_INVARIANTS, params=params, state_names=tuple(names),
             state_scale=np.array(scales, dtype=float), initial_state=x0, signal_names=dk.SIGNAL_NAMES,
@@ -409,6 +415,12 @@ class HydraulicDamper(KernelModel, AbstractDamperModel):
         return v / (1.0 + fl.air_fraction)
 
     # ------------------------------------------------------------------ model interface
+    def stiffness(self) -> float:
+        """The compiled system's stiffness, or an open check valve's relaxation where faster:
+        what the SciPy solvers choose their integrator by (a march from the charge fills the
+        chambers through the check valves)."""
+        return max(float(self.system.stiffness), self._check_valve_rate)
+
     @property
     def two_chamber(self) -> bool:
         return self.chambers == "two-chamber"

@@ -25,13 +25,13 @@ TWO_PI = 2.0 * math.pi
 
 #: Above this stiffness (the model's fastest eigenvalue, per rad of psi) "auto" integrates
 #: with Radau. Below it DOP853 is limited by stability but still the cheaper: measured in
-#: benchmarks/bench_models.py (its crossover table) at the same accuracy, buzzing relief
-#: poppets (zeta 0.7) of 260 Hz and 1 kHz (87 and 346 per rad) cost 10.7 and 17.9 ms with
-#: DOP853, 24.5 and 28.1 ms with Radau; of 4 kHz (1400 per rad) 7.0 and 3.8 ms. Damped ones
-#: (zeta 4: 682 per rad and more) are cheaper with Radau at every frequency (3.7 against 3.9 ms
-#: at 260 Hz, 3.9 against 12.6 at 1 kHz). A chamber held by an open check valve (about 1000
-#: per rad) goes to Radau.
-STIFF_THRESHOLD = 500.0
+#: benchmarks/bench_models.py (its crossover table) at the same accuracy, relief poppets of
+#: 87, 346 and 682 per rad (buzzing ones of 260 Hz and 1 kHz, damped ones of 260 Hz) cost
+#: 5.4, 22.2 and 4.4 ms with DOP853, 12.3, 25.3 and 6.6 ms with Radau; from 1386 per rad
+#: (buzzing of 4 kHz, damped of 1 and 4 kHz: 1386, 2727, 10,909) Radau is the cheaper, 3.8,
+#: 7.1 and 3.9 ms against 9.0, 10.9 and 38.6. (At 500, the threshold until then, the damped
+#: 260 Hz poppets went to Radau: 1.5 times DOP853's cost in two stops' runs.)
+STIFF_THRESHOLD = 1000.0
 
 #: A relaxation rate (per rad, CompiledSystem.relaxation) past which a step failure is explained
 #: by it: measured, DOP853 follows a Table 2 damper up to about 4e4 (a slot forty times wider, 0.2 m).
