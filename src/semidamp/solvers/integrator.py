@@ -711,11 +711,9 @@ def _stiffness(K, x_new, x_last, atol):
 
 @nb.njit(**INNER)
 def _controlled_step(rhs, signals, both, psi, c0, s0, x, f, h_try, mode, p, K, xs, x_new, sig, QI, harm, integ,
-                     n_orders, n_quad, buf, atol, rtol, q_tol, q5, q3, steps_left, counters, exponent):
-    """Take the step from psi with h_try, shrinking it until its error is at most 1: a
-    rejected step by the factor its error asks for at the local order ``exponent`` gives
-    (-1/8, DOP853's, or CORNER_EXPONENT for a step that leaves a corner). Returns (status,
-    step taken, its error, whether it was shortened, attempts)."""
+                     n_orders, n_quad, buf, atol, rtol, q_tol, q5, q3, steps_left, counters):
+    """Take the step from psi with h_try, shrinking it until its error is at most 1.
+    Returns (status, step taken, its error, whether it was shortened, attempts)."""
     attempts = 0
     shortened = False
     while True:
@@ -732,7 +730,7 @@ def _controlled_step(rhs, signals, both, psi, c0, s0, x, f, h_try, mode, p, K, x
         if err <= 1.0:
             return OK, h_try, err, shortened, attempts
         counters[COUNT_REJECTED] += 1
-        h_try *= max(MIN_FACTOR, SAFETY * err**exponent) if math.isfinite(err) else MIN_FACTOR
+        h_try *= max(MIN_FACTOR, SAFETY * err**ERROR_EXPONENT) if math.isfinite(err) else MIN_FACTOR
         shortened = True
         if h_try < 1e-14 * (1.0 + abs(psi)):
             return STEP_TOO_SMALL, h_try, err, shortened, attempts
@@ -741,7 +739,6 @@ def _controlled_step(rhs, signals, both, psi, c0, s0, x, f, h_try, mode, p, K, x
 #: The local order of a step that ends on or leaves a sqrt-law corner: the solution goes
 #: as a t + b |t|^(3/2) about it, and a step of length h errs by about h^(5/2).
 CORNER_ORDER = 2.5
-CORNER_EXPONENT = -1.0 / CORNER_ORDER
 #: A step next to a corner that changes the state by at most this many of its tolerances
 #: is not checked: its error is a small part of that change (measured, leaving the sqrt
 #: law's corner: 6e-5 of it), so well within one tolerance. Near a velocity reversal the
@@ -1252,15 +1249,9 @@ def integrate(rhs, jac, signals, switches, transition, both, p, x, mode, psi0, s
         if n_quad > 0 and not start_ready:
             signals(psi, c0, s0, x, mode, p, sig)
             quadrature_integrands(sig, c0, s0, harm, integ, n_orders, QI[0])
-        # a step that leaves a corner errs as h^CORNER_ORDER, not h^8: shrunk with DOP853's
-        # exponent, it took three or four tries to leave a sqrt-law crossing (measured on the
-        # Table 1 case: 1860 -> 1824 evaluations a solve, 2-4 % fewer on the models of
-        # benchmarks/bench_models.py; shrinking so a step that crosses a LAND switch too saved
-        # nothing overall: 1738 there, but 1770 -> 1942 on two chambers)
-        shrink = CORNER_EXPONENT if departing else ERROR_EXPONENT
         status, h_try, err, shortened, attempts = _controlled_step(
             rhs, signals, both, psi, c0, s0, x, f, h_try, mode, p, K, xs, x_new, sig, QI, harm, integ, n_orders, n_quad,
-            buf, atol, rtol, q_tol, q5, q3, ci[CI_MAX_STEPS] - steps, counters, shrink)
+            buf, atol, rtol, q_tol, q5, q3, ci[CI_MAX_STEPS] - steps, counters)
         steps += attempts
         nfev += attempts * N_STAGES
         if status != OK:
