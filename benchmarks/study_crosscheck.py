@@ -43,7 +43,11 @@ near 10 kPa stalled; two orbits came out 1.4e-6 and 1.9e-6 off at the peak). Lef
 only touches its seat (a graze 100 times the lift's tolerance deep) seats or not depending on the
 global error before it; DOP853 at rtol 1e-6 misses such touches (seed 71: peaks 9.3e-4 and
 1.3e-3 off), from 1e-7 it is within 4e-7. Seeds 89 (1e-7) and 97 (1e-6): nothing new (7910 and
-8640 cases agree, none differ, 7 and 7 noise stalls that auto solves).
+8640 cases agree, none differ, 7 and 7 noise stalls that auto solves). Seed 103 (1e-6): a change
+to DOP853's step after a crossing, then reverted (a peak 4.2e-4 high from the dense output of a
+step at the stability limit after a lift-off); a touch as above, 5.3e-3 of the peak; and Radau
+seating and freeing a poppet just above its crack pressure more than 10000 times, its lift 1.2
+tolerances below the seat in one step (auto takes DOP853 there).
 """
 
 from __future__ import annotations
