@@ -293,6 +293,30 @@ def test_the_deepest_of_many_rippled_minima_is_found():
     assert summary.azimuth_min_deg == pytest.approx(reference.azimuth_min_deg, abs=1e-3)
 
 
+# a 4 g poppet at zeta = 2 (benchmarks/study_crosscheck.py, seed 103, rtol 1e-6): the first step
+# after its lift-off sits at DOP853's stability limit (0.78 deg, h lambda about 5)
+LIFT_OFF_AT_THE_LIMIT = {"activity": {"kind": "harmonic", "order": 4, "amplitude": 0.473, "phase_deg": 170.3},
+                         "relief": {"model": "dynamic", "max_area": 3e-05, "crack_pressure": 4e6,
+                                    "full_open_pressure": 4.8e6, "mass": 0.004, "seat_diameter": 0.006,
+                                    "damping_ratio": 2.0},
+                         "damper": {"model": "two-chamber", "charge_pressure": 3e6}}
+
+
+def test_the_peak_after_a_lift_off_is_a_value_of_the_trajectory():
+    """A step rule that shrank a step leaving a crossing at the corner's order (h^2.5) took the
+    step after the lift-off at the stability limit; its dense output, which no error estimate
+    controls, holds a bump 6 N above the trajectory, and the extremes' refinement reported it:
+    14524.53 N at 305.82 deg against 14518.41 N at 308.87 deg (4.2e-4 of the peak)."""
+    from semidamp.solvers.compiled import CompiledShooting
+
+    model = sd.load_case(LIFT_OFF_AT_THE_LIMIT).model()
+    reference = CompiledShooting(rtol=1e-10, tolerance=1e-10, integrator="Radau").solve(model).summary(8)
+    for rtol in (1e-6, 1e-7):
+        summary = CompiledShooting(rtol=rtol, tolerance=rtol, integrator="DOP853").solve(model).summary(8)
+        assert summary.max_force == pytest.approx(reference.max_force, rel=10 * rtol), rtol
+        assert summary.azimuth_max_deg == pytest.approx(reference.azimuth_max_deg, abs=0.01), rtol
+
+
 def test_a_landing_short_of_a_crossing_counts_only_for_a_switch_that_started_beyond_its_tolerance():
     lands = it.lands_on.py_func
     assert lands(-5e-10, 1.0, 1e-9, 1e-6)  # past the crossing, within the allowance
