@@ -348,6 +348,60 @@ def test_a_poppet_lifted_off_with_no_net_force_does_not_chatter_at_its_seat(rtol
     assert solution.summary(8).peak_force == pytest.approx(reference.peak_force, rel=10 * rtol)
 
 
+# a 4 g poppet at zeta = 2 on a damper with seal friction and leakage (benchmarks/study_crosscheck.py
+# --rtol 1e-6, seed 103): it lifts off just above its crack pressure and rises more slowly than
+# the integrator's error
+RISING_SLOWER_THAN_THE_ERROR = {
+    "activity": {"kind": "piecewise", "azimuth_deg": [0, 35, 295, 360], "perturbation": [0.0, -0.05, -0.64, 0.0]},
+    "relief": {"model": "dynamic", "max_area": 3e-05, "crack_pressure": 4e6, "full_open_pressure": 4.8e6,
+               "mass": 0.004, "seat_diameter": 0.006, "damping_ratio": 2.0},
+    "damper": {"model": "two-chamber", "charge_pressure": 3e6, "leakage": 1e-11},
+    "friction": {"coulomb": 200.0, "viscous": 0.0, "smoothing_velocity": 0.01}}
+
+
+@pytest.mark.parametrize("integrator", ["Radau", "DOP853"])
+def test_a_poppet_rising_slower_than_the_error_does_not_chatter_at_its_seat(integrator):
+    """Radau's step after the lift-off ended 1.2 tolerances below the seat: the poppet seated
+    there, lifted again at once, and did so every 4.6e-9 rad, more than 10,000 mode changes in
+    one period. A switch its own transition leaves within its noise now holds a hysteresis
+    band (integrator.NOISE_BAND)."""
+    from semidamp.solvers.compiled import CompiledShooting
+
+    model = sd.load_case(RISING_SLOWER_THAN_THE_ERROR).model()
+    reference = CompiledShooting(rtol=1e-10, tolerance=1e-10, integrator="DOP853").solve(model).summary(8)
+    rtol = 1e-6
+    solution = CompiledShooting(rtol=rtol, tolerance=rtol, integrator=integrator).solve(model)
+    assert solution.report.events <= 20
+    summary = solution.summary(8)
+    assert summary.peak_force == pytest.approx(reference.peak_force, rel=10 * rtol)
+    assert summary.work_per_cycle == pytest.approx(reference.work_per_cycle, rel=10 * rtol)
+
+
+def test_a_switch_left_within_its_noise_by_its_own_transition_holds_a_band_until_it_leaves_it():
+    hold, arm = it.hold_band.py_func, it.arm.py_func
+    sw_tol = np.array([1e-9, 1e-9, 1e-9])
+    band = it.NOISE_BAND * 1e-9
+    shift = np.zeros(4)
+    g = np.array([0.5, 1e-12, 0.3])  # the model's switches after switch 1's transition
+    hold(1, g, shift, sw_tol)
+    assert shift.tolist() == [0.0, band, 0.0, 1.0]
+    assert g[1] == band + 1e-12  # as the integrator sees it: a dip of less than the band is no crossing
+    g[1] = band + 0.5 * band  # half a band above zero: still held
+    arm(g, shift)
+    assert shift[1] == band and shift[3] == 1.0
+    g[1] = band + 1.5 * band  # a band and a half above zero: dropped
+    arm(g, shift)
+    assert shift.tolist() == [0.0, 0.0, 0.0, 0.0]
+    assert g[1] == pytest.approx(1.5 * band)
+    g = np.array([0.5, 0.3, 0.3])  # a transition that leaves its switch far from zero holds nothing
+    hold(1, g, shift, sw_tol)
+    assert shift.tolist() == [0.0, 0.0, 0.0, 0.0] and g[1] == 0.3
+    shift = np.array([band, 0.0, 0.0, 1.0])  # another transition drops the bands held before it
+    g = np.array([1e-12, 0.3, 0.3])
+    hold(2, g, shift, sw_tol)
+    assert shift.tolist() == [0.0, 0.0, 0.0, 0.0] and g[0] == 1e-12
+
+
 # a blade with a static relief and a rate-limited actuator (benchmarks/study_crosscheck.py,
 # seed 41): a switch within its tolerance crosses within 1e-14 rad of a step's start
 CROSSING_AT_ONCE = {"activity": {"kind": "harmonic", "order": 1, "amplitude": 0.253, "phase_deg": 295.1},

@@ -561,6 +561,54 @@ def saltation(rhs, switches, transition, k, psi, c, s, x_before, mode_before, x_
 
 
 # ----------------------------------------------------------------------------- the integrator
+#: Hysteresis of an EVENT switch that its own transition leaves within this many switch
+#: tolerances of zero (NOISE_BAND x 1e-3 rtol: ten times the absolute tolerance of the state
+#: it measures): it counts as crossed again only once it is a band below zero, and the band is
+#: dropped once the switch is a band above zero. A poppet lifted off just above its crack
+#: pressure has its seat switch at its margin (1e-12) and rises from it more slowly than the
+#: step's error: measured on a 4 g poppet at zeta = 2 (Radau at rtol 1e-6), the next step ended
+#: 1.2 tolerances below the seat, the poppet seated there, lifted again at once, and did so
+#: every 4.6e-9 rad: more than 10,000 mode changes in one period.
+NOISE_BAND = 1e4
+
+
+@nb.njit(**INNER)
+def switch_values(switches, psi, c, s, x, mode, p, g, shift):
+    """The switches as the integrator sees them: the model's, each plus its hysteresis band
+    ``shift[k]`` (0 where it has none; ``shift[-1]`` counts the bands held)."""
+    switches(psi, c, s, x, mode, p, g)
+    if shift[shift.size - 1] > 0.0:
+        for k in range(shift.size - 1):
+            g[k] += shift[k]
+
+
+@nb.njit(**INNER)
+def arm(g, shift):
+    """Drop the bands of the switches that are a band above zero (``g`` as seen, with them)."""
+    if shift[shift.size - 1] > 0.0:
+        held = 0
+        for k in range(shift.size - 1):
+            if shift[k] > 0.0:
+                if g[k] >= 2.0 * shift[k]:
+                    g[k] -= shift[k]
+                    shift[k] = 0.0
+                else:
+                    held += 1
+        shift[shift.size - 1] = held
+
+
+@nb.njit(**INNER)
+def hold_band(k, g, shift, sw_tol):
+    """After EVENT ``k``'s transitions (``g`` the model's switches there): drop every band (the
+    modes changed) and give switch k one where it is left within it of zero."""
+    for j in range(shift.size):
+        shift[j] = 0.0
+    band = NOISE_BAND * sw_tol[k]
+    if 0.0 <= g[k] < band:
+        shift[k] = band
+        shift[shift.size - 1] = 1.0
+        g[k] += band
+
 @nb.njit(**INNER)
 def _crossed(kind, g_old, g_new):
     if kind == LAND:
@@ -651,14 +699,14 @@ def hermite_cubic(x, f0, x1, f1, h, Q):
 
 
 @nb.njit(**INNER)
-def grazed(switches, psi, c0, s0, x, Q, h, mode, p, sw_kind, sw_tol, g_old, g_new, xs, g_mid):
+def grazed(switches, psi, c0, s0, x, Q, h, mode, p, sw_kind, sw_tol, g_old, g_new, xs, g_mid, shift):
     """The fraction of a step to take instead, so that it ends in a dip of an EVENT or FAIL switch
     (see :func:`dip_at`), or 0: its switches at the middle and at the dip's lowest point on
     the step's cubic interpolant ``Q`` (:func:`cubic_at`), one or two evaluations of the
     switches and none of the right-hand side."""
     cubic_at(Q, x, 0.5, xs)
     cs, sn = rotate(c0, s0, 0.5 * h)
-    switches(psi + 0.5 * h, cs, sn, xs, mode, p, g_mid)
+    switch_values(switches, psi + 0.5 * h, cs, sn, xs, mode, p, g_mid, shift)
     theta, certain = dip_at(sw_kind, g_old, g_mid, g_new, sw_tol)
     if theta > 1.0:
         return 0.0
@@ -666,7 +714,7 @@ def grazed(switches, psi, c0, s0, x, Q, h, mode, p, sw_kind, sw_tol, g_old, g_ne
         return theta
     cubic_at(Q, x, theta, xs)
     cs, sn = rotate(c0, s0, theta * h)
-    switches(psi + theta * h, cs, sn, xs, mode, p, g_mid)
+    switch_values(switches, psi + theta * h, cs, sn, xs, mode, p, g_mid, shift)
     for k in range(sw_kind.size):
         if dips(sw_kind[k]) and g_old[k] > 0.0 and g_mid[k] <= -sw_tol[k]:
             return theta
@@ -817,7 +865,7 @@ def lands_on(v, g_start, tol, past):
 
 
 @nb.njit(**INNER)
-def _root_on_dense(switches, F, x, psi, c0, s0, h, mode, p, k, g_start, g_end, tol, xs, g_work):
+def _root_on_dense(switches, F, x, psi, c0, s0, h, mode, p, k, g_start, g_end, tol, xs, g_work, shift):
     """theta in (0, 1] where switch k crosses zero on the step's dense output (Illinois),
     taken on the far side of the crossing."""
     ta, va, tb, vb = 0.0, g_start, 1.0, g_end
@@ -830,7 +878,7 @@ def _root_on_dense(switches, F, x, psi, c0, s0, h, mode, p, k, g_start, g_end, t
             theta = 0.5 * (ta + tb)
         dense_value(F, x, theta, xs)
         cs, sn = rotate(c0, s0, theta * h)
-        switches(psi + theta * h, cs, sn, xs, mode, p, g_work)
+        switch_values(switches, psi + theta * h, cs, sn, xs, mode, p, g_work, shift)
         v = g_work[k]
         if v == 0.0 or tb - ta < 1e-13:
             break
@@ -853,7 +901,7 @@ def _root_on_dense(switches, F, x, psi, c0, s0, h, mode, p, k, g_start, g_end, t
 
 @nb.njit(**INNER)
 def _land(rhs, signals, both, switches, psi, c0, s0, x, f, h_full, mode, p, K, xs, x_new, sig, QI, harm, integ,
-          n_orders, n_quad, buf, sw_kind, sw_tol, g_old, g_new, F, g_work, x_land, f_land, q_part, counters):
+          n_orders, n_quad, buf, sw_kind, sw_tol, g_old, g_new, F, g_work, x_land, f_land, q_part, counters, shift):
     """After an accepted step from psi over h_full: if a switch changed sign, find the first
     crossing on the dense output and end the step just past it. Returns (switch or -1,
     step length, evaluations, dense).
@@ -883,7 +931,7 @@ def _land(rhs, signals, both, switches, psi, c0, s0, x, f, h_full, mode, p, K, x
     for k in range(n_sw):
         if _crossed(sw_kind[k], g_old[k], g_new[k]):
             theta = _root_on_dense(switches, F, x, psi, c0, s0, h_full, mode, p, k, g_old[k], g_new[k], sw_tol[k],
-                                   xs, g_work)
+                                   xs, g_work, shift)
             if theta < theta_best:
                 theta_best, event = theta, k
     k = event
@@ -891,7 +939,7 @@ def _land(rhs, signals, both, switches, psi, c0, s0, x, f, h_full, mode, p, K, x
     h_land = theta_best * h_full
     psi_land = psi + h_land
     cs, sn = rotate(c0, s0, h_land)
-    switches(psi_land, cs, sn, x_land, mode, p, g_work)
+    switch_values(switches, psi_land, cs, sn, x_land, mode, p, g_work, shift)
     v = g_work[k]
     if ((v > 0.0) != (g_old[k] > 0.0) or v == 0.0) and abs(v) <= 1e3 * sw_tol[k]:
         if n_quad == 0 or buf.size == 0:
@@ -921,7 +969,7 @@ def _land(rhs, signals, both, switches, psi, c0, s0, x, f, h_full, mode, p, K, x
         nfev += N_STAGES
         counters[COUNT_LANDINGS] += 1
         cs, sn = rotate(c0, s0, h_land)
-        switches(psi + h_land, cs, sn, x_new, mode, p, g_new)
+        switch_values(switches, psi + h_land, cs, sn, x_new, mode, p, g_new, shift)
         v = g_new[k]
         after = (v > 0.0) != (g_old[k] > 0.0) or v == 0.0
         if lands_on(v, g_old[k], sw_tol[k], 1e3 * sw_tol[k]):
@@ -1090,7 +1138,7 @@ def _refine_extremes(rhs, signals, ext, extremes, store, store_mode, slot_value,
 
 @nb.njit(**ALLOCATING)
 def _event(rhs, switches, transition, event, sw_kind, psi, c0, s0, x, mode, p, f, g_old, g_new, variational, phi,
-           x_before, mode_before, fa, fb, g_a, g_b, xs, mode_work):
+           x_before, mode_before, fa, fb, g_a, g_b, xs, mode_work, sw_tol, shift):
     """What happens at the switch just landed on. Returns (status, events, evaluations)."""
     kind = sw_kind[event]
     if kind == FAIL:
@@ -1107,6 +1155,7 @@ def _event(rhs, switches, transition, event, sw_kind, psi, c0, s0, x, mode, p, f
                                fa, fb, g_a, g_b, xs, mode_work, sw_kind.size)
         switches(psi, c0, s0, x, mode, p, g_new)
         applied = _settle(switches, transition, psi, c0, s0, x, mode, p, g_new, sw_kind)
+        hold_band(event, g_new, shift, sw_tol)
         rhs(psi, c0, s0, x, mode, p, f)
         return OK, 1 + applied, evals + 1
     # LAND: the crossing sits on the step boundary and the next step starts on its far side,
@@ -1171,6 +1220,7 @@ def integrate(rhs, jac, signals, switches, transition, both, p, x, mode, psi0, s
     g_new = np.zeros(max(n_sw, 1))
     g_a = np.zeros(max(n_sw, 1))
     g_b = np.zeros(max(n_sw, 1))
+    shift = np.zeros(n_sw + 1)  # the switches' hysteresis bands (see NOISE_BAND), the last their count
     x_start = np.zeros(n)
     mode_before = mode.copy()
     mode_work = mode.copy()
@@ -1277,21 +1327,21 @@ def integrate(rhs, jac, signals, switches, transition, both, p, x, mode, psi0, s
         dense = False
         if n_sw > 0:
             cs, sn = rotate(c0, s0, h_try)
-            switches(psi + h_try, cs, sn, x_new, mode, p, g_new)
+            switch_values(switches, psi + h_try, cs, sn, x_new, mode, p, g_new, shift)
             if may_dip(sw_kind, g_old, g_new):
                 # an EVENT or FAIL switch above zero at both ends may have dipped through zero in
                 # between: measured on a buzzing poppet at rtol 1e-9, DOP853 stepped over two
                 # seatings a cycle that Radau found, and its peak force was 3.7e-4 off
                 hermite_cubic(x, f, x_new, K[N_STAGES], h_try, cubic)
                 fraction = grazed(switches, psi, c0, s0, x, cubic, h_try, mode, p, sw_kind, sw_tol, g_old, g_new, xs,
-                                  g_b)
+                                  g_b, shift)
                 if fraction > 0.0:
                     counters[COUNT_REJECTED] += 1
                     h = fraction * h_try
                     continue
             event, h_land, evals, dense = _land(rhs, signals, both, switches, psi, c0, s0, x, f, h_try, mode, p, K,
                                                 xs, x_new, sig, QI, harm, integ, n_orders, n_quad, buf, sw_kind,
-                                                sw_tol, g_old, g_new, F, g_a, x_land, f_land, q_part, counters)
+                                                sw_tol, g_old, g_new, F, g_a, x_land, f_land, q_part, counters, shift)
             nfev += evals
             # A step next to a corner: from one, onto one, or onto a stop at one (the end of a
             # Newton window that started on a crossing). Its own error estimate falls short there,
@@ -1354,7 +1404,7 @@ def integrate(rhs, jac, signals, switches, transition, both, p, x, mode, psi0, s
         if event >= 0:
             status, applied, evals = _event(rhs, switches, transition, event, sw_kind, psi, c0, s0, x, mode, p, f,
                                             g_old, g_new, variational, phi, x_start, mode_before, fa, fb, g_a, g_b, xs,
-                                            mode_work)
+                                            mode_work, sw_tol, shift)
             events += applied
             nfev += evals
             if status != OK:
@@ -1378,6 +1428,7 @@ def integrate(rhs, jac, signals, switches, transition, both, p, x, mode, psi0, s
             end = N_EXTENDED if dense else N_STAGES  # the row of the integrands at the step's end
             for i in range(n_quad):
                 QI[0, i] = QI[end, i]
+        arm(g_new, shift)
         for k in range(n_sw):
             g_old[k] = g_new[k]
         g = _record_grid(signals, psi, c0, s0, x, mode, p, sig, grid, g, grid_x, grid_mode, grid_sig)

@@ -54,6 +54,7 @@ from semidamp.solvers.integrator import (
     _event,
     _record_grid,
     _settle,
+    arm,
     choose_slot,
     cubic_at,
     grazed,
@@ -63,6 +64,7 @@ from semidamp.solvers.integrator import (
     quadrature_tolerances,
     reset_basins,
     rotate,
+    switch_values,
 )
 
 S6 = math.sqrt(6.0)
@@ -469,7 +471,7 @@ def _predict(h, h_old, error, error_old):
 
 # ----------------------------------------------------------------------------- switches and extremes
 @nb.njit(**INNER)
-def _root(switches, Q, x, psi, c0, s0, h, mode, p, k, g_start, g_end, tol, xs, g_work):
+def _root(switches, Q, x, psi, c0, s0, h, mode, p, k, g_start, g_end, tol, xs, g_work, shift):
     """theta in (0, 1] where switch k crosses zero on the collocation polynomial (Illinois),
     on the far side of the crossing."""
     ta, va, tb, vb = 0.0, g_start, 1.0, g_end
@@ -482,7 +484,7 @@ def _root(switches, Q, x, psi, c0, s0, h, mode, p, k, g_start, g_end, tol, xs, g
             theta = 0.5 * (ta + tb)
         cubic_at(Q, x, theta, xs)
         cs, sn = rotate(c0, s0, theta * h)
-        switches(psi + theta * h, cs, sn, xs, mode, p, g_work)
+        switch_values(switches, psi + theta * h, cs, sn, xs, mode, p, g_work, shift)
         v = g_work[k]
         if v == 0.0 or tb - ta < 1e-13:
             break
@@ -506,7 +508,7 @@ def _root(switches, Q, x, psi, c0, s0, h, mode, p, k, g_start, g_end, tol, xs, g
 @nb.njit(**INNER)
 def _land(rhs, jac, has_jac, switches, psi, c0, s0, x, f, h_full, theta, mode, p, atol, rtol, newton_tol, J, lu_r,
           piv_r, lu_c, piv_c, Z, W, dW, F, xs, x_new, f_new, Q_old, Q_full, rs, fr, fc, fa, fb, xscale, scale, err, k,
-          g_old, g_new, sw_tol, counters):
+          g_old, g_new, sw_tol, counters, shift):
     """Radau steps from (psi, x) that end on the crossing of switch ``k``, first found at
     ``theta`` of the step h_full on its collocation polynomial ``Q_full``. Returns (landed,
     step length, evaluations); on success Z, x_new, f_new and g_new describe that step."""
@@ -530,7 +532,7 @@ def _land(rhs, jac, has_jac, switches, psi, c0, s0, x, f, h_full, theta, mode, p
         if status != OK:
             return False, h_land, evals
         cs, sn = rotate(c0, s0, h_land)
-        switches(psi + h_land, cs, sn, x_new, mode, p, g_new)
+        switch_values(switches, psi + h_land, cs, sn, x_new, mode, p, g_new, shift)
         v = g_new[k]
         after = (v > 0.0) != (g_old[k] > 0.0) or v == 0.0
         # (not lands_on: Radau's steps of fixed length cannot follow a crossing that a switch
@@ -676,6 +678,7 @@ def integrate_radau(rhs, jac, signals, switches, transition, both, p, x, mode, p
     g_new = np.zeros(max(n_sw, 1))
     g_a = np.zeros(max(n_sw, 1))
     g_b = np.zeros(max(n_sw, 1))
+    shift = np.zeros(n_sw + 1)  # the switches' hysteresis bands (see integrator.NOISE_BAND), the last their count
     mode_before = mode.copy()
     mode_work = mode.copy()
     mats = np.zeros((7, n, n))
@@ -781,10 +784,10 @@ def integrate_radau(rhs, jac, signals, switches, transition, both, p, x, mode, p
         theta_best = 1.0
         if n_sw > 0:
             cs, sn = rotate(c0, s0, h_try)
-            switches(psi + h_try, cs, sn, x_new, mode, p, g_new)
+            switch_values(switches, psi + h_try, cs, sn, x_new, mode, p, g_new, shift)
             if may_dip(sw_kind, g_old, g_new):  # (see the explicit integrator's)
                 fraction = grazed(switches, psi, c0, s0, x, Q_try, h_try, mode, p, sw_kind, sw_tol, g_old, g_new, xs,
-                                  g_b)
+                                  g_b, shift)
                 if fraction > 0.0:
                     counters[COUNT_ACCEPTED] -= 1  # (counted above: taken again shorter instead)
                     counters[COUNT_REJECTED] += 1
@@ -794,7 +797,7 @@ def integrate_radau(rhs, jac, signals, switches, transition, both, p, x, mode, p
             for k in range(n_sw):
                 if _crossed(sw_kind[k], g_old[k], g_new[k]):
                     theta = _root(switches, Q_try, x, psi, c0, s0, h_try, mode, p, k, g_old[k], g_new[k], sw_tol[k],
-                                  xs, g_a)
+                                  xs, g_a, shift)
                     if theta < theta_best:
                         theta_best, event = theta, k
             if event >= 0:
@@ -804,7 +807,7 @@ def integrate_radau(rhs, jac, signals, switches, transition, both, p, x, mode, p
                 landed, h_land, evals = _land(rhs, jac, has_jac, switches, psi, c0, s0, x, f, h_try, theta_best, mode,
                                               p, atol, rtol, newton_tol, J, lu_r, piv_r, lu_c, piv_c, Z, W, dW, F, xs,
                                               x_new, f_new, Q, Q_try, rs, fr, fc, fa, fb, xscale, scale, err, event,
-                                              g_old, g_new, sw_tol, counters)
+                                              g_old, g_new, sw_tol, counters, shift)
                 nfev += evals
                 if landed:
                     h_try = h_land
@@ -817,7 +820,7 @@ def integrate_radau(rhs, jac, signals, switches, transition, both, p, x, mode, p
                     h_try = theta_best * h_try
                     cs, sn = rotate(c0, s0, h_try)
                     rhs(psi + h_try, cs, sn, x_new, mode, p, f_new)
-                    switches(psi + h_try, cs, sn, x_new, mode, p, g_new)
+                    switch_values(switches, psi + h_try, cs, sn, x_new, mode, p, g_new, shift)
                     nfev += 1
                     partial = True
                     stages_ready = False
@@ -888,7 +891,7 @@ def integrate_radau(rhs, jac, signals, switches, transition, both, p, x, mode, p
         if event >= 0:
             status, applied, evals = _event(rhs, switches, transition, event, sw_kind, psi, c0, s0, x, mode, p, f,
                                             g_old, g_new, variational, phi, x_start, mode_before, fa, fb, g_a, g_b, xs,
-                                            mode_work)
+                                            mode_work, sw_tol, shift)
             events += applied
             nfev += evals
             if status != OK:
@@ -910,6 +913,7 @@ def integrate_radau(rhs, jac, signals, switches, transition, both, p, x, mode, p
             if events > ci[CI_MAX_EVENTS]:
                 status = TOO_MANY_EVENTS
                 break
+        arm(g_new, shift)
         for k in range(n_sw):
             g_old[k] = g_new[k]
         g = _record_grid(signals, psi, c0, s0, x, mode, p, sig, grid, g, grid_x, grid_mode, grid_sig)
