@@ -317,6 +317,30 @@ def test_the_peak_after_a_lift_off_is_a_value_of_the_trajectory():
         assert summary.azimuth_max_deg == pytest.approx(reference.azimuth_max_deg, abs=0.01), rtol
 
 
+# the same poppet behind a 10 Hz actuator (benchmarks/study_crosscheck.py --rtol 1e-6, seed 103)
+BUMP_AFTER_A_LIFT_OFF = {"activity": {"kind": "harmonic", "order": 4, "amplitude": 0.333, "phase_deg": 216.0},
+                         "damper": {"model": "two-chamber", "charge_pressure": 5e6}, "fluid": {"air_fraction": 0.005},
+                         "relief": {"model": "dynamic", "max_area": 3e-05, "crack_pressure": 4e6,
+                                    "full_open_pressure": 4.8e6, "mass": 0.004, "seat_diameter": 0.006,
+                                    "damping_ratio": 2.0},
+                         "actuator": {"kind": "first-order", "bandwidth": 10.0}}
+
+
+def test_an_extreme_from_a_step_at_the_stability_limit_is_checked_by_a_real_step():
+    """The dense output of the step after a lift-off (h |lambda| = 5.6) held a bump 476 force
+    tolerances deep: the minimum came out -14158.49 N at 142.29 deg, where the orbit's is
+    -14151.91 N at 142.45 deg (4.7e-4 of the peak; the harmonics agreed to 1e-8)."""
+    from semidamp.solvers.compiled import CompiledShooting
+
+    model = sd.load_case(BUMP_AFTER_A_LIFT_OFF).model()
+    reference = CompiledShooting(rtol=1e-10, tolerance=1e-10, integrator="DOP853").solve(model).summary(8)
+    rtol = 1e-6
+    summary = CompiledShooting(rtol=rtol, tolerance=rtol, integrator="DOP853").solve(model).summary(8)
+    assert abs(summary.min_force - reference.min_force) <= 100 * rtol * reference.peak_force
+    assert summary.azimuth_min_deg == pytest.approx(reference.azimuth_min_deg, abs=0.05)
+    assert summary.max_force == pytest.approx(reference.max_force, rel=10 * rtol)
+
+
 def test_a_landing_short_of_a_crossing_counts_only_for_a_switch_that_started_beyond_its_tolerance():
     lands = it.lands_on.py_func
     assert lands(-5e-10, 1.0, 1e-9, 1e-6)  # past the crossing, within the allowance

@@ -1109,31 +1109,157 @@ def _track_extremes(signals, psi, c0, s0, x, x_start, psi_start, h, theta_end, K
         previous[e] = v
 
 
-@nb.njit(**INNER)
+#: A refined extreme from a step taken at h |lambda| >= SUSPECT_STEP (half DOP853's stability
+#: limit on the real axis) is reported only once a real step from that step's start to it
+#: gives the same value within VERIFIED_WITHIN of the signal's tolerances; otherwise that step
+#: is searched again on real steps. The dense output inside a step is not error-controlled:
+#: after a lift-off, in a step at h |lambda| = 5.6, it held a bump that no point of the
+#: trajectory has, 476 tolerances deep (a 4 g poppet at zeta = 2 behind a 10 Hz actuator,
+#: DOP853 at rtol 1e-6, benchmarks/study_crosscheck.py seed 103: minimum force -14158.49 N at
+#: 142.29 deg, where the orbit's is -14151.91 N at 142.45 deg, 4.7e-4 of the peak). Measured
+#: on the rows of benchmarks/bench_models.py and the paper's cases at rtol 1e-5 to 1e-8, the
+#: dense output and a real step agree within 2.2 tolerances elsewhere (0.5 at h |lambda| up to 8
+#: on the damped poppets); the winning steps of the single-state and two-chamber cases are at
+#: h |lambda| <= 2.9 and pay nothing.
+SUSPECT_STEP = 3.0
+VERIFIED_WITHIN = 10.0
+
+#: Golden-section iterations of :func:`_refine_on_steps`: the kept step's extreme to 1e-4 of
+#: its length.
+REFINE_ON_STEPS = 20
+
+
+@nb.njit(**ALLOCATING)
 def _refine_extremes(rhs, signals, ext, extremes, store, store_mode, slot_value, p, K, xs, x0, x_end, F, sig,
-                     counters):
+                     sig_tol, K2, atol, counters):
     """Refine on the dense output every kept step whose estimate is within 1 % of the best
-    one. Returns evaluations."""
+    one, and report the most extreme of them, checked by a real step where its step was
+    taken near the stability limit (SUSPECT_STEP). Returns evaluations."""
     nfev = 0
-    n = x0.size
+    cand_v = np.empty(SLOTS)
+    cand_t = np.empty(SLOTS)
+    cand_r = np.zeros(SLOTS, dtype=np.int64)
+    checked = np.zeros(SLOTS, dtype=np.bool_)
+    none = np.zeros(0, dtype=np.int64)  # (the real steps compute no quadratures)
     for e in range(ext.size):
+        index = ext[e]
         for sense in range(2):
+            sign = 1.0 if sense == 1 else -1.0
             base = (e * 2 + sense) * SLOTS
             best = -math.inf
             for r in range(base, base + SLOTS):
                 best = max(best, slot_value[r])
+            m = 0
             for r in range(base, base + SLOTS):
                 if slot_value[r] == -math.inf or slot_value[r] < best - 0.01 * abs(best):
                     continue
-                for i in range(n):
-                    x0[i] = store[r, 2 + i]
-                for st in range(N_STAGES + 1):
-                    for i in range(n):
-                        K[st, i] = store[r, 2 + n + st * n + i]
-                nfev += refine_extreme(rhs, signals, e, sense, ext[e], store[r, 0], store[r, 1],
-                                       store[r, store.shape[1] - 1], x0, K, store_mode[r], p, extremes, xs, x_end,
-                                       F, sig, counters)
+                _load_kept(store, r, x0, K)
+                theta, value = refine_extreme(rhs, signals, index, sense, store[r, 0], store[r, 1],
+                                              store[r, store.shape[1] - 1], x0, K, store_mode[r], p, xs, x_end, F,
+                                              sig, counters)
+                nfev += 3
+                cand_v[m], cand_t[m], cand_r[m], checked[m] = value, theta, r, False
+                m += 1
+            current = sign * extremes[e, 2 * sense + 1]  # the samples' (the steps' ends: on the trajectory)
+            while True:
+                j = -1
+                for c in range(m):
+                    if cand_v[c] > current and (j < 0 or cand_v[c] > cand_v[j]):
+                        j = c
+                if j < 0:
+                    break
+                r = cand_r[j]
+                psi, h = store[r, 0], store[r, 1]
+                if not checked[j]:
+                    _load_kept(store, r, x0, K)
+                    if _kept_stiffness(x0, K, h, atol, xs, x_end) >= SUSPECT_STEP:
+                        stepped = sign * _stepped_signal(rhs, signals, psi, h, cand_t[j], x0, K, store_mode[r], p, K2,
+                                                         xs, x_end, sig, index, none)
+                        nfev += N_STAGES
+                        if abs(stepped - cand_v[j]) > VERIFIED_WITHIN * sig_tol[index]:
+                            theta, value = _refine_on_steps(rhs, signals, index, sense, psi, h,
+                                                            store[r, store.shape[1] - 1], x0, K, store_mode[r], p, K2,
+                                                            xs, x_end, sig, none)
+                            nfev += N_STAGES * (REFINE_ON_STEPS + 2)
+                            cand_v[j], cand_t[j], checked[j] = value, theta, True
+                            continue
+                extremes[e, 2 * sense] = psi + cand_t[j] * h
+                extremes[e, 2 * sense + 1] = sign * cand_v[j]
+                break
     return nfev
+
+
+@nb.njit(**INNER)
+def _kept_stiffness(x0, K, h, atol, xs, x_end):
+    """h |lambda| of a kept step (Hairer's estimate, as :func:`_stiffness`) from its start and
+    stages: how near DOP853's stability limit (about 6 on the real axis) it was taken."""
+    n = x0.size
+    for i in range(n):
+        last = 0.0
+        end = 0.0
+        for j in range(N_STAGES):
+            last += A[N_STAGES - 1, j] * K[j, i]
+            end += B[j] * K[j, i]
+        xs[i] = x0[i] + h * last
+        x_end[i] = x0[i] + h * end
+    return h * _stiffness(K, x_end, xs, atol)
+
+
+@nb.njit(**INNER)
+def _load_kept(store, r, x0, K):
+    """The start state and stages of kept step ``r`` into ``x0`` and ``K``."""
+    n = x0.size
+    for i in range(n):
+        x0[i] = store[r, 2 + i]
+    for st in range(N_STAGES + 1):
+        for i in range(n):
+            K[st, i] = store[r, 2 + n + st * n + i]
+
+
+@nb.njit(**INNER)
+def _stepped_signal(rhs, signals, psi, h, theta, x0, K, mode, p, K2, xs, x_end, sig, index, none):
+    """Signal ``index`` at theta of the kept step (start ``x0``, stages ``K``) by one real
+    DOP853 step of theta h from its start."""
+    c0, s0 = math.cos(psi), math.sin(psi)
+    dop853_step(rhs, signals, signals, psi, c0, s0, x0, K[0], theta * h, mode, p, K2, xs, x_end, sig, K2, none, none,
+                0, 0, sig[:0])
+    cs, sn = rotate(c0, s0, theta * h)
+    signals(psi + theta * h, cs, sn, x_end, mode, p, sig)
+    return sig[index]
+
+
+@nb.njit(**INNER)
+def _refine_on_steps(rhs, signals, index, sense, psi, h, theta_end, x0, K, mode, p, K2, xs, x_end, sig, none):
+    """(theta, value in the sense's sign) of the extreme of signal ``index`` over the first
+    ``theta_end`` of a kept step whose dense output is off, by golden-section search on real
+    steps from its start, its end included."""
+    sign = 1.0 if sense == 1 else -1.0
+    ratio = 0.6180339887498949
+    a, b = 0.0, theta_end
+    best_t = b
+    best_v = sign * _stepped_signal(rhs, signals, psi, h, b, x0, K, mode, p, K2, xs, x_end, sig, index, none)
+    t1 = b - ratio * (b - a)
+    t2 = a + ratio * (b - a)
+    v1 = sign * _stepped_signal(rhs, signals, psi, h, t1, x0, K, mode, p, K2, xs, x_end, sig, index, none)
+    v2 = sign * _stepped_signal(rhs, signals, psi, h, t2, x0, K, mode, p, K2, xs, x_end, sig, index, none)
+    for _ in range(REFINE_ON_STEPS - 1):
+        if v1 > best_v:
+            best_t, best_v = t1, v1
+        if v2 > best_v:
+            best_t, best_v = t2, v2
+        if v1 > v2:
+            b, t2, v2 = t2, t1, v1
+            t1 = b - ratio * (b - a)
+            v1 = sign * _stepped_signal(rhs, signals, psi, h, t1, x0, K, mode, p, K2, xs, x_end, sig, index, none)
+        else:
+            a, t1, v1 = t1, t2, v2
+            t2 = a + ratio * (b - a)
+            v2 = sign * _stepped_signal(rhs, signals, psi, h, t2, x0, K, mode, p, K2, xs, x_end, sig, index, none)
+    if v1 > best_v:
+        best_t, best_v = t1, v1
+    if v2 > best_v:
+        best_t, best_v = t2, v2
+    return best_t, best_v
 
 
 @nb.njit(**ALLOCATING)
@@ -1437,7 +1563,7 @@ def integrate(rhs, jac, signals, switches, transition, both, p, x, mode, psi0, s
             break
     if status == OK and n_ext > 0 and stop_switch < 0:
         nfev += _refine_extremes(rhs, signals, ext, extremes, store, store_mode, slot_value, p, K, xs, x0_work,
-                                 x_new, F, sig, counters)
+                                 x_new, F, sig, sig_tol, K2, atol, counters)
     for e in range(n_ext):
         extremes[e, 0] = extremes[e, 0] % TWO_PI
         extremes[e, 2] = extremes[e, 2] % TWO_PI
@@ -1455,11 +1581,10 @@ def integrate(rhs, jac, signals, switches, transition, both, p, x, mode, psi0, s
 
 
 @nb.njit(**INNER)
-def refine_extreme(rhs, signals, e, sense, index, psi, h, theta_end, x0, K, mode, p, extremes, xs, x_end, F, sig,
-                   counters):
+def refine_extreme(rhs, signals, index, sense, psi, h, theta_end, x0, K, mode, p, xs, x_end, F, sig, counters):
     """Golden-section search of signal ``index`` on the dense output of one kept step (its
-    stages in K[0..12]) over the first ``theta_end`` of it; updates ``extremes[e]`` (sense
-    0: minimum, 1: maximum). Returns evaluations."""
+    stages in K[0..12]) over the first ``theta_end`` of it: (theta, value in the sense's
+    sign) of its extreme (sense 0: minimum, 1: maximum), at 3 evaluations."""
     n = x0.size
     for i in range(n):
         acc = 0.0
@@ -1492,11 +1617,7 @@ def refine_extreme(rhs, signals, e, sense, index, psi, h, theta_end, x0, K, mode
         if b - a < 1e-9:
             break
     counters[COUNT_EXTREMA] += 1
-    current = extremes[e, 2 * sense + 1] * sign
-    if best_v > current:
-        extremes[e, 2 * sense] = psi + best_t * h
-        extremes[e, 2 * sense + 1] = sign * best_v
-    return 3
+    return best_t, best_v
 
 
 @nb.njit(**INNER)
