@@ -47,7 +47,11 @@ global error before it; DOP853 at rtol 1e-6 misses such touches (seed 71: peaks 
 to DOP853's step after a crossing, then reverted (a peak 4.2e-4 high from the dense output of a
 step at the stability limit after a lift-off); a touch as above, 5.3e-3 of the peak; and Radau
 seating and freeing a poppet just above its crack pressure more than 10000 times, its lift 1.2
-tolerances below the seat in one step (auto takes DOP853 there).
+tolerances below the seat in one step (now a switch just fired holds a hysteresis band), and
+DOP853's minimum force 4.7e-4 of the peak too deep from a bump in the dense output of a step at
+its stability limit after a lift-off (an extreme from such a step is now checked by a real step).
+Seed 107 (1e-9): Radau's steps falling below 1e-14 rad at a static relief's crack pressure on a
+blade with check valves, after 37,000 steps of 2.5e-4 rad (auto takes DOP853 there).
 """
 
 from __future__ import annotations
