@@ -51,7 +51,11 @@ tolerances below the seat in one step (now a switch just fired holds a hysteresi
 DOP853's minimum force 4.7e-4 of the peak too deep from a bump in the dense output of a step at
 its stability limit after a lift-off (an extreme from such a step is now checked by a real step).
 Seed 107 (1e-9): Radau's steps falling below 1e-14 rad at a static relief's crack pressure on a
-blade with check valves, after 37,000 steps of 2.5e-4 rad (auto takes DOP853 there).
+blade with check valves, after 37,000 steps of 2.5e-4 rad (auto takes DOP853 there). Seeds 109
+(1e-6) and 113 (1e-8), 131 (1e-7): only touches as above (DOP853 1.7e-3 and 1.4e-3 off at 1e-6,
+5.0e-6 at 1e-8, 8.6e-4 at 1e-7 where the orbit's lift stays 1.5e-11 m above the seat); seed 127
+against shooting at 1e-8: SciPy's shooting 5.2e-3 off (right at 1e-10), and its crossings
+chattering on a 1 g poppet at zeta = 4.
 """
 
 from __future__ import annotations
